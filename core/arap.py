@@ -1,0 +1,287 @@
+"""As-rigid-as-possible interpolation between two poses of one mesh.
+
+The paper's method (E-StopMotion, sections 4.2.1-4.2.2, after Alexa 2000 and
+Baxter 2008): every triangle, with a fourth vertex along its unit normal, has an
+affine map A = R S from source to target. R is interpolated by angle about its
+axis, S linearly from the identity, and the vertices at time t are the
+area-weighted least-squares fit to the interpolated maps. The normal equations
+are the cotangent Laplacian, which does not depend on t: it is factored once
+and each t costs one right-hand side and one back-substitution.
+
+Beyond the paper, each triangle's rotation angle is taken on the branch
+(angle + 2*pi*k) that agrees with its neighbours, so a limb that curls by more
+than 180 degrees relative to the body follows the real curl instead of
+unwinding the short way round.
+"""
+
+import numpy as np
+import igl
+import scipy.sparse as sp
+from scipy.sparse import csgraph
+
+from .errors import EStopError
+from .meshcheck import as_faces, as_vertices, bounding_box_diagonal
+
+# Relative size below which a triangle counts as degenerate (its normal and
+# affine map are numerically meaningless), measured against diagonal**2.
+_DEGENERATE_AREA = 1e-14
+# Weight of the uniform-Laplacian term that keeps the system positive definite
+# where degenerate faces leave vertices unconstrained. It pulls only towards the
+# linear interpolation, which is exact at both ends, so endpoints stay exact.
+_REGULARISATION = 1e-8
+
+
+def linear_interpolate(source_vertices, target_vertices, t):
+    """Per-vertex straight-line interpolation, the baseline ARAP is compared with."""
+    V0 = np.asarray(source_vertices, dtype=np.float64)
+    V1 = np.asarray(target_vertices, dtype=np.float64)
+    return (1.0 - t) * V0 + t * V1
+
+
+class ArapInterpolator:
+    """Interpolates as-rigidly-as-possible from ``source_vertices`` to ``target_vertices``.
+
+    Both poses share ``faces``. Construction does all the per-pair work (affine
+    maps, polar decompositions, consistent rotation branches, the factorisation);
+    ``interpolator(t)`` then returns the ``(N, 3)`` vertices at ``t`` in [0, 1], and
+    ``interpolator.many(ts)`` several poses with one batched solve.
+    """
+
+    def __init__(self, source_vertices, target_vertices, faces):
+        V0 = as_vertices(source_vertices, "source")
+        V1 = as_vertices(target_vertices, "target")
+        if V0.shape != V1.shape:
+            raise EStopError(
+                f"Source and target must share connectivity ({V0.shape[0]:,} vs {V1.shape[0]:,} vertices): "
+                "register them first."
+            )
+        F = as_faces(faces, V0.shape[0], "source")
+        self.source_vertices = V0
+        self.target_vertices = V1
+        self.faces = F
+
+        diagonal = max(bounding_box_diagonal(V0), bounding_box_diagonal(V1), np.finfo(float).tiny)
+
+        # Vertices that coincide in both poses are one material point split by a
+        # seam (UVs, sharp edges): solve them as one, or the pieces drift apart.
+        _, keep, self._to_welded, Fw = igl.remove_duplicate_vertices(
+            np.hstack([V0, V1]), F, 1e-9 * diagonal
+        )
+        Fw = Fw[(Fw[:, 0] != Fw[:, 1]) & (Fw[:, 1] != Fw[:, 2]) & (Fw[:, 2] != Fw[:, 0])]
+        W0, W1 = V0[keep], V1[keep]
+        n = W0.shape[0]
+        self._W0, self._W1 = W0, W1
+
+        area0 = 0.5 * igl.doublearea(W0, Fw) if len(Fw) else np.zeros(0)
+        solid = area0 > _DEGENERATE_AREA * diagonal**2
+        Fs = Fw[solid]
+        self._solid_faces = Fs
+        self._area = area0[solid]
+
+        rotation_vectors, stretch = _face_rotations_and_stretches(W0, W1, Fs, diagonal)
+        self.rotation_vectors = _consistent_branches(rotation_vectors, Fs)
+        self._stretch = stretch
+
+        # Area-weighted Poisson system: L = G^T M G is the cotangent Laplacian.
+        if len(Fs):
+            G = igl.grad(W0, Fs)
+            GtM = (G.T @ sp.diags(np.tile(self._area, 3))).tocsr()
+            L = (GtM @ G).tocsc()
+        else:
+            G = sp.csr_matrix((0, n))
+            GtM = sp.csr_matrix((n, 0))
+            L = sp.csc_matrix((n, n))
+        self._G, self._GtM, self._L = G.tocsr(), GtM, L.tocsr()
+
+        edges = igl.edges(Fw) if len(Fw) else np.zeros((0, 2), dtype=np.int64)
+        adjacency = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+        adjacency = (adjacency + adjacency.T).tocsr()
+        uniform = sp.diags(np.asarray(adjacency.sum(axis=1)).ravel()) - adjacency
+        scale = L.diagonal().mean() if len(Fs) else 1.0
+        system = (L + _REGULARISATION * scale * uniform).tocsc()
+
+        # Translation: each connected component follows its linearly
+        # interpolated area-weighted centroid. One vertex per component is held
+        # only as a gauge during the solve; the centroid shift afterwards makes
+        # the result independent of which vertex that was.
+        n_comp, component = csgraph.connected_components(adjacency, directed=False)
+        referenced = np.zeros(n, dtype=bool)
+        referenced[Fw.ravel()] = True
+        mass = _vertex_mass(W0, Fw, n) + _vertex_mass(W1, Fw, n)
+        comp_mass = np.bincount(component, weights=mass, minlength=n_comp)
+        mass = np.where(comp_mass[component] > 0, mass, 1.0)  # all-degenerate parts: plain mean
+        self._component, self._n_comp = component, n_comp
+        self._mass, self._comp_mass = mass, np.bincount(component, weights=mass, minlength=n_comp)
+
+        first_of_component = np.full(n_comp, -1)
+        order = np.flatnonzero(referenced)
+        first_of_component[component[order[::-1]]] = order[::-1]
+        known = np.union1d(np.flatnonzero(~referenced), first_of_component[first_of_component >= 0])
+        self._known = known.astype(np.int64)
+        self._solver = igl.min_quad_with_fixed_data()
+        igl.min_quad_with_fixed_precompute(system, self._known, sp.csc_matrix((0, n)), True, self._solver)
+
+    def __call__(self, t):
+        return self.many([t])[0]
+
+    def many(self, ts):
+        """Vertices at each t in ``ts``: an array of shape ``(len(ts), N, 3)``."""
+        ts = np.asarray(ts, dtype=np.float64).ravel()
+        if ts.size and (ts.min() < 0.0 or ts.max() > 1.0):
+            raise EStopError(f"Interpolation times must lie in [0, 1], got {ts.min():g} to {ts.max():g}.")
+        n = self._W0.shape[0]
+        # Solve for the correction to the linear interpolation: its right-hand
+        # side vanishes at t = 0 and t = 1, so the endpoints are exact.
+        linear = [(1.0 - t) * self._W0 + t * self._W1 for t in ts]
+        rhs = np.empty((n, 3 * len(ts)))
+        for i, (t, X) in enumerate(zip(ts, linear)):
+            gradients = self._interpolated_gradients(t)
+            rhs[:, 3 * i:3 * i + 3] = self._GtM @ gradients - self._L @ X
+        known_values = np.zeros((len(self._known), rhs.shape[1]))
+        correction = igl.min_quad_with_fixed_solve(
+            self._solver, -rhs, known_values, np.zeros((0, rhs.shape[1]))
+        )
+        out = np.empty((len(ts),) + self.source_vertices.shape)
+        for i, X in enumerate(linear):
+            delta = correction[:, 3 * i:3 * i + 3]
+            shift = np.stack(
+                [np.bincount(self._component, weights=self._mass * delta[:, c], minlength=self._n_comp)
+                 for c in range(3)], axis=1,
+            ) / self._comp_mass[:, None]
+            out[i] = (X + delta - shift[self._component])[self._to_welded]
+        return out
+
+    def _interpolated_gradients(self, t):
+        """Per-face target gradients of the x, y, z coordinate functions at t, in igl.grad's row order."""
+        rotation = rotation_matrices(t * self.rotation_vectors)
+        stretch = (1.0 - t) * np.eye(3) + t * self._stretch
+        affine = rotation @ stretch
+        # igl.grad stacks all faces' d/dx, then d/dy, then d/dz; coordinate c's
+        # gradient on face f is row c of that face's affine map.
+        return affine.transpose(2, 0, 1).reshape(-1, 3)
+
+
+def _vertex_mass(V, F, n):
+    """Barycentric vertex areas (a third of each incident triangle)."""
+    if len(F) == 0:
+        return np.zeros(n)
+    area = 0.5 * igl.doublearea(V, F)
+    return np.bincount(F.ravel(), weights=np.repeat(area / 3.0, 3), minlength=n)
+
+
+def _face_frames(V, F, fallback_normals=None):
+    e1 = V[F[:, 1]] - V[F[:, 0]]
+    e2 = V[F[:, 2]] - V[F[:, 0]]
+    normal = np.cross(e1, e2)
+    length = np.linalg.norm(normal, axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        unit = normal / length
+    if fallback_normals is not None:
+        bad = ~np.isfinite(unit).all(axis=1) | (length[:, 0] == 0)
+        unit[bad] = fallback_normals[bad]
+    return np.stack([e1, e2, unit], axis=2)  # columns: edge, edge, unit normal
+
+
+def _face_rotations_and_stretches(V0, V1, F, diagonal):
+    """Polar decomposition A = R S (det R = +1) of each face's source-to-target map."""
+    if len(F) == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3, 3))
+    P = _face_frames(V0, F)
+    # A collapsed target triangle has no normal of its own; borrowing the
+    # source's keeps its map finite (it is flattened in-plane either way).
+    Q = _face_frames(V1, F, fallback_normals=P[:, :, 2])
+    # A P = Q  <=>  P^T A^T = Q^T
+    A = np.linalg.solve(P.transpose(0, 2, 1), Q.transpose(0, 2, 1)).transpose(0, 2, 1)
+    U, s, Vt = np.linalg.svd(A)
+    flip = np.linalg.det(U @ Vt) < 0
+    U[flip, :, 2] *= -1.0
+    s[flip, 2] *= -1.0
+    R = U @ Vt
+    S = (Vt.transpose(0, 2, 1) * s[:, None, :]) @ Vt
+    return rotation_vectors(R), S
+
+
+def rotation_vectors(R):
+    """Axis * angle (angle in [0, pi]) of a stack of rotation matrices, via quaternions (Shepperd)."""
+    R = np.asarray(R, dtype=np.float64)
+    trace = np.trace(R, axis1=1, axis2=2)
+    diag = np.stack([R[:, 0, 0], R[:, 1, 1], R[:, 2, 2]], axis=1)
+    case = np.argmax(np.concatenate([trace[:, None], diag], axis=1), axis=1)
+    q = np.empty((len(R), 4))  # w, x, y, z
+    i = case == 0
+    w = 0.5 * np.sqrt(np.maximum(1.0 + trace[i], 0.0))
+    q[i] = np.stack([w, (R[i, 2, 1] - R[i, 1, 2]) / (4 * w), (R[i, 0, 2] - R[i, 2, 0]) / (4 * w),
+                     (R[i, 1, 0] - R[i, 0, 1]) / (4 * w)], axis=1)
+    for axis in range(3):
+        i = case == axis + 1
+        a, b, c = axis, (axis + 1) % 3, (axis + 2) % 3
+        x = 0.5 * np.sqrt(np.maximum(1.0 + 2 * R[i, a, a] - trace[i], 0.0))
+        q[i, 0] = (R[i, c, b] - R[i, b, c]) / (4 * x)
+        q[i, 1 + a] = x
+        q[i, 1 + b] = (R[i, a, b] + R[i, b, a]) / (4 * x)
+        q[i, 1 + c] = (R[i, a, c] + R[i, c, a]) / (4 * x)
+    q[q[:, 0] < 0] *= -1.0
+    vec_norm = np.linalg.norm(q[:, 1:], axis=1)
+    angle = 2.0 * np.arctan2(vec_norm, q[:, 0])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        scale = np.where(vec_norm > 1e-12, angle / vec_norm, 2.0)  # small angles: 2 * sin(a/2)/a -> 2
+    return q[:, 1:] * scale[:, None]
+
+
+def rotation_matrices(rotation_vectors):
+    """Rodrigues' formula for a stack of axis * angle vectors (any angle, several turns included)."""
+    r = np.asarray(rotation_vectors, dtype=np.float64)
+    angle = np.linalg.norm(r, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        k = np.where(angle[:, None] > 1e-300, r / angle[:, None], 0.0)
+    K = np.zeros((len(r), 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
+    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = k[:, 2], -k[:, 1], k[:, 0]
+    sin, cos = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
+    return np.eye(3) + sin * K + (1.0 - cos) * (K @ K)
+
+
+def _consistent_branches(rotation_vectors, faces):
+    """Chooses each face's angle branch (angle + 2*pi*k about its axis) to agree with its neighbours.
+
+    Breadth-first over the face graph of each connected part, starting from its
+    least-rotated region: a face takes the branch nearest to the face it was
+    reached from, which already has its final value. Whole layers of the search
+    are processed at once, so this is a few hundred numpy steps, not a loop per face.
+    """
+    r = rotation_vectors.copy()
+    m = len(r)
+    if m < 2:
+        return r
+    angle = np.linalg.norm(r, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        axis = np.where(angle[:, None] > 1e-12, r / angle[:, None], 0.0)
+    adjacency = igl.facet_adjacency_matrix(faces).astype(np.float64).tocsr()
+    adjacency.data[:] = 1.0
+    n_parts, part = csgraph.connected_components(adjacency, directed=False)
+    # Seed at the least-rotated region, not at one noisy face: smooth the angle once.
+    degree = np.asarray(adjacency.sum(axis=1)).ravel()
+    smoothed = (adjacency @ angle + angle) / (degree + 1.0)
+    seeds = np.empty(n_parts, dtype=np.int64)
+    by_angle = np.argsort(smoothed)[::-1]
+    seeds[part[by_angle]] = by_angle  # the last write per part is its least-rotated face
+    # One search from a virtual root (index m) joined to every seed.
+    root_row = sp.csr_matrix((np.ones(n_parts), (np.zeros(n_parts, dtype=np.int64), seeds)), shape=(1, m))
+    graph = sp.bmat([[adjacency, sp.csr_matrix((m, 1))], [root_row, sp.csr_matrix((1, 1))]], format="csr")
+    visit, predecessor = csgraph.breadth_first_order(graph, m, directed=True, return_predecessors=True)
+    visit = visit[1:]
+    parent = predecessor[visit]
+    # In breadth-first order the parents' visit positions never decrease, so
+    # each layer is a contiguous run: the faces whose parent precedes it.
+    position = np.empty(m + 1, dtype=np.int64)
+    position[m] = -1
+    position[visit] = np.arange(m)
+    parent_position = position[parent]
+    start = int(np.searchsorted(parent_position, 0))  # the seeds keep their principal branch
+    while start < m:
+        stop = int(np.searchsorted(parent_position, start))
+        face, ref = visit[start:stop], r[parent[start:stop]]
+        k = np.rint((np.einsum("ij,ij->i", axis[face], ref) - angle[face]) / (2 * np.pi))
+        r[face] = axis[face] * (angle[face] + 2 * np.pi * k)[:, None]
+        start = stop
+    return r

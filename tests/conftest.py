@@ -1,0 +1,40 @@
+"""Shared fixtures. The repository root is the extension package, so core tests
+import ``core`` as a top-level package and never touch bpy; Blender tests (in
+tests/blender/) load the whole extension from source or from the built zip."""
+
+import os
+import pathlib
+import sys
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared" / "data"
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+
+def require_shared(*parts):
+    """Path into ../shared/data; skips when absent, fails when ESTOP_REQUIRE_SHARED=1 (CI)."""
+    path = SHARED.joinpath(*parts)
+    if not path.exists():
+        message = f"shared test data missing: {path}"
+        if os.environ.get("ESTOP_REQUIRE_SHARED") == "1":
+            pytest.fail(message)
+        pytest.skip(message)
+    return path
+
+
+@pytest.fixture(scope="session")
+def cheburashka():
+    """Loader for the cheburashka poses: ``cheburashka('rest')`` -> (V, F)."""
+    import igl
+
+    folder = require_shared("cheburashka")
+
+    def load(name):
+        file = folder / ("cheburashka_rest.obj" if name == "rest" else f"{name}.obj")
+        V, F = igl.read_triangle_mesh(str(file))
+        return V.astype("float64"), F.astype("int64")
+
+    return load

@@ -1,0 +1,160 @@
+import numpy as np
+import pytest
+
+from core.arap import ArapInterpolator, linear_interpolate, rotation_matrices, rotation_vectors
+from core.errors import EStopError
+from core.metrics import distortion_report
+from core.procedural import tentacle_character, curl
+
+
+def diagonal(V):
+    return np.linalg.norm(V.max(axis=0) - V.min(axis=0))
+
+
+def area_weighted_centroid(V, F):
+    area = 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
+    mass = np.bincount(F.ravel(), weights=np.repeat(area / 3, 3), minlength=len(V))
+    return (mass[:, None] * V).sum(axis=0) / mass.sum()
+
+
+def test_endpoints_are_exact_on_real_poses(cheburashka):
+    V0, F = cheburashka("rest")
+    V1, F1 = cheburashka("poses-2_cheburashka-01")
+    assert np.array_equal(F, F1)
+    interpolate = ArapInterpolator(V0, V1, F)
+    d = diagonal(V0)
+    assert np.abs(interpolate(0.0) - V0).max() <= 1e-9 * d
+    assert np.abs(interpolate(1.0) - V1).max() <= 1e-9 * d
+    middle = interpolate(0.5)
+    assert np.isfinite(middle).all()
+    # A real in-between, not a copy of either end.
+    assert np.abs(middle - V0).max() > 0.02 * d and np.abs(middle - V1).max() > 0.02 * d
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_rigid_rotation_interpolates_by_angle(seed):
+    rng = np.random.default_rng(seed)
+    V0, _, F = tentacle_character(0.0, rings=40, segments=16)
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    theta = rng.uniform(0.3, 0.97) * np.pi
+    c = area_weighted_centroid(V0, F)
+    rotate = lambda angle: (V0 - c) @ rotation_matrices([axis * angle])[0].T + c
+    interpolate = ArapInterpolator(V0, rotate(theta), F)
+    for t in (0.25, 0.5, 0.8):
+        assert np.abs(interpolate(t) - rotate(t * theta)).max() <= 1e-6 * diagonal(V0)
+
+
+def test_curl_beyond_180_degrees_keeps_area_and_volume():
+    V0, V1, F = tentacle_character(270.0, body_radius=0.3, tentacle_radius=0.2, tentacle_length=3.2)
+    ts = np.linspace(0.1, 0.9, 9)
+    arap = distortion_report(ArapInterpolator(V0, V1, F).many(ts), ts, V0, V1, F)
+    linear = distortion_report([linear_interpolate(V0, V1, t) for t in ts], ts, V0, V1, F)
+    assert np.abs(arap.area).max() <= 5e-4
+    assert np.abs(arap.volume).max() <= 5e-4
+    assert np.abs(linear.area).max() > 0.10
+    assert np.abs(linear.volume).max() > 0.10
+
+
+def test_curl_follows_the_real_curl_not_the_short_way():
+    """Half-way through a 270 degree curl the tentacle is curled 135 degrees.
+
+    Without consistent rotation branches the tip faces rotate -90 degrees
+    instead and the in-between is far from any bend."""
+    V0, V1, F = tentacle_character(270.0)
+    half = ArapInterpolator(V0, V1, F)(0.5)
+    truth = tentacle_character(135.0)[1]
+    a, b = half - half.mean(axis=0), truth - truth.mean(axis=0)
+    U, _, Wt = np.linalg.svd(a.T @ b)
+    aligned = a @ (U @ Wt)
+    assert np.abs(aligned - b).max() <= 1e-3 * diagonal(V0)
+
+
+def test_result_does_not_depend_on_vertex_order():
+    V0, V1, F = tentacle_character(200.0, rings=30, segments=12)
+    order = np.random.default_rng(3).permutation(len(V0))
+    inverse = np.argsort(order)
+    plain = ArapInterpolator(V0, V1, F)(0.4)
+    shuffled = ArapInterpolator(V0[order], V1[order], inverse[F])(0.4)[inverse]
+    assert np.abs(plain - shuffled).max() <= 1e-9 * diagonal(V0)
+
+
+def test_split_seam_moves_like_the_welded_mesh():
+    V0, V1, F = tentacle_character(200.0, rings=30, segments=12)
+    # Split the mesh along a ring: duplicate its vertices for the faces on one side.
+    ring = np.arange(1 + 10 * 12, 1 + 11 * 12)
+    copies = np.arange(len(V0), len(V0) + len(ring))
+    remap = np.arange(len(V0))
+    split_F = F.copy()
+    beyond = np.isin(F, np.arange(1 + 11 * 12, len(V0))).any(axis=1)
+    mapping = dict(zip(ring, copies))
+    for i in np.flatnonzero(beyond):
+        split_F[i] = [mapping.get(v, v) for v in F[i]]
+    S0, S1 = np.vstack([V0, V0[ring]]), np.vstack([V1, V1[ring]])
+    split = ArapInterpolator(S0, S1, split_F)(0.5)
+    welded = ArapInterpolator(V0, V1, F)(0.5)
+    assert np.abs(split[: len(V0)] - welded).max() <= 1e-9 * diagonal(V0)
+    assert np.abs(split[copies] - split[ring]).max() <= 1e-9 * diagonal(V0)
+    del remap
+
+
+def test_odd_meshes_give_finite_output_and_exact_ends():
+    rng = np.random.default_rng(0)
+    V0, V1, F = tentacle_character(120.0, rings=20, segments=10)
+    n = len(V0)
+    # second component, shifted and rotated differently
+    R = rotation_matrices([[0.0, 0.0, 2.5]])[0]
+    W0, W1 = V0 + [5, 0, 0], V1 @ R.T + [5, 2, 0]
+    faces = [F, F + n]
+    verts0, verts1 = [V0, W0], [V1, W1]
+    base = 2 * n
+    # a zero-area triangle (collinear) hanging off the mesh, a duplicate vertex, a lone vertex
+    verts0.append(np.array([[0, 0, 3.0], [1, 0, 3.0], [2, 0, 3.0], [0, 0, 3.0], [9, 9, 9]]))
+    verts1.append(np.array([[0, 1, 3.0], [1, 1, 3.0], [2, 1, 3.0], [0, 1, 3.0], [8, 8, 8]]))
+    faces += [np.array([[base, base + 1, base + 2], [base + 3, base + 1, base + 2], [0, 0, 1]])]
+    # a triangle collapsed in the target only
+    faces += [np.array([[F[0, 0], F[0, 1], F[0, 2]]])]
+    V0a, V1a, Fa = np.vstack(verts0), np.vstack(verts1), np.vstack(faces)
+    V1a[F[5]] = V1a[F[5, 0]]  # collapse one target face to a point
+    interpolate = ArapInterpolator(V0a, V1a, Fa)
+    frames = interpolate.many(np.linspace(0, 1, 7))
+    assert np.isfinite(frames).all()
+    d = diagonal(V0a)
+    assert np.abs(frames[0] - V0a).max() <= 1e-9 * d
+    assert np.abs(frames[-1] - V1a).max() <= 1e-9 * d
+    # the lone vertex has no shape to keep: it moves linearly
+    assert np.allclose(frames[3][-1], linear_interpolate(V0a, V1a, 0.5)[-1])
+    del rng
+
+
+def test_single_triangle():
+    V0 = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    R = rotation_matrices([[0, 0, np.pi / 2]])[0]
+    V1 = V0 @ R.T * 2.0
+    frames = ArapInterpolator(V0, V1, [[0, 1, 2]]).many([0.0, 0.5, 1.0])
+    assert np.isfinite(frames).all()
+    assert np.allclose(frames[0], V0) and np.allclose(frames[2], V1)
+    # half-way: rotated 45 degrees, scaled 1.5 (stretch blends linearly)
+    e = frames[1][1] - frames[1][0]
+    assert np.isclose(np.linalg.norm(e), 1.5) and np.isclose(np.degrees(np.arctan2(e[1], e[0])), 45.0)
+
+
+def test_mismatched_connectivity_says_what_to_do():
+    V0, V1, F = tentacle_character(90.0, rings=20, segments=10)
+    with pytest.raises(EStopError, match=r"share connectivity \(182 vs 181 vertices\): register them first"):
+        ArapInterpolator(V0, V1[:-1], F)
+    with pytest.raises(EStopError, match="no faces"):
+        ArapInterpolator(V0, V1, np.zeros((0, 3), dtype=int))
+    with pytest.raises(EStopError, match="NaN"):
+        ArapInterpolator(np.where(V0 > 0.5, np.nan, V0), V1, F)
+    with pytest.raises(EStopError, match="refer to vertex"):
+        ArapInterpolator(V0, V1, F + 1)
+
+
+def test_rotation_vectors_round_trip_including_half_turns():
+    rng = np.random.default_rng(1)
+    r = rng.normal(size=(500, 3))
+    r *= (rng.uniform(0, np.pi, 500) / np.linalg.norm(r, axis=1))[:, None]
+    r[:3] = [[np.pi, 0, 0], [0, -np.pi, 0], [0, 0, 0]]
+    R = rotation_matrices(r)
+    assert np.allclose(rotation_matrices(rotation_vectors(R)), R, atol=1e-9)

@@ -1,0 +1,40 @@
+import igl
+import numpy as np
+
+from core.metrics import distortion_report, enclosed_volume, is_closed, relative_changes, surface_area
+
+
+def cube():
+    V = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=float)
+    quads = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
+    F = np.array([[q[0], q[1], q[2]] for q in quads] + [[q[0], q[2], q[3]] for q in quads])
+    return V, F
+
+
+def test_cube_measures():
+    V, F = cube()
+    assert is_closed(F)
+    assert np.isclose(surface_area(V, F), 6.0)
+    assert np.isclose(enclosed_volume(V, F), 1.0)
+    assert np.isclose(enclosed_volume(V, F[:, ::-1]), -1.0)
+    assert not is_closed(F[:-1])
+    assert not is_closed(np.vstack([F[:-1], F[-1:, ::-1]]))  # one face flipped
+
+
+def test_relative_changes_use_the_blended_reference():
+    V, F = cube()
+    # source area 6, target area 24 (scaled 2x): reference at t=0.5 is 15
+    frames = [V * np.sqrt(15 / 6)]
+    change = relative_changes(lambda X: surface_area(X, F), frames, [0.5], V, 2 * V)
+    assert np.allclose(change, 0.0)
+    change = relative_changes(lambda X: surface_area(X, F), [V], [0.5], V, 2 * V)
+    assert np.allclose(change, 6 / 15 - 1)
+
+
+def test_report_on_open_mesh_has_no_volume():
+    V, F = igl.triangulated_grid(4, 4)
+    V = np.c_[V, np.zeros(len(V))]
+    report = distortion_report([V * 1.1], [0.5], V, V, F)
+    assert report.volume is None and report.volume_stats is None
+    assert np.isclose(report.area[0], 1.21 - 1)
+    assert np.isclose(report.edge_length[0], 0.1)
