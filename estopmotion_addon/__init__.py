@@ -1,0 +1,19 @@
+"""Blender glue: scene state, the bpy <-> numpy mesh bridge, shape-key animation.
+
+Nothing here imports operators or panels; they import this.
+"""
+
+import bpy
+
+from . import properties
+
+CLASSES = properties.CLASSES
+
+
+def attach_state():
+    """Hangs the extension's state on Scene (call after the classes are registered)."""
+    bpy.types.Scene.estopmotion = bpy.props.PointerProperty(type=properties.EStopSceneState)
+
+
+def detach_state():
+    del bpy.types.Scene.estopmotion

@@ -1,0 +1,84 @@
+"""bpy meshes <-> numpy arrays, and arrays -> shape keys. Bulk access only, never a loop over vertices."""
+
+import numpy as np
+
+from ..core.errors import EStopError
+
+
+def _mesh_of(obj, role):
+    if obj is None:
+        raise EStopError(f"No {role} object: select it (the source must be the active object).")
+    if obj.type != 'MESH':
+        raise EStopError(f"The {role} '{obj.name}' is a {obj.type.lower()}, not a mesh: pick a mesh object.")
+    return obj.data
+
+
+def vertex_array(obj, role="mesh", space_of=None):
+    """Vertex positions (N, 3) float64 in ``obj``'s local space, or in ``space_of``'s local space."""
+    mesh = _mesh_of(obj, role)
+    co = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
+    mesh.vertices.foreach_get("co", co)
+    V = co.reshape(-1, 3).astype(np.float64)
+    if space_of is not None and space_of is not obj:
+        M = np.array(space_of.matrix_world.inverted() @ obj.matrix_world, dtype=np.float64)
+        V = V @ M[:3, :3].T + M[:3, 3]
+    return V
+
+
+def triangle_array(obj, role="mesh"):
+    """Triangles (M, 3) int64 of the mesh's faces (from loop_triangles)."""
+    mesh = _mesh_of(obj, role)
+    mesh.calc_loop_triangles()
+    tri = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int32)
+    mesh.loop_triangles.foreach_get("vertices", tri)
+    return tri.reshape(-1, 3).astype(np.int64)
+
+
+def polygon_signature(obj, role="mesh"):
+    """(corner counts, corner vertex indices): equal exactly when two meshes share connectivity."""
+    mesh = _mesh_of(obj, role)
+    totals = np.empty(len(mesh.polygons), dtype=np.int32)
+    mesh.polygons.foreach_get("loop_total", totals)
+    corners = np.empty(len(mesh.loops), dtype=np.int32)
+    mesh.loops.foreach_get("vertex_index", corners)
+    return totals, corners
+
+
+def require_same_connectivity(source, target):
+    n0, n1 = len(source.data.vertices), len(target.data.vertices)
+    if n0 != n1:
+        raise EStopError(
+            f"Source and target must share connectivity ({n0:,} vs {n1:,} vertices): register them first."
+        )
+    (t0, c0), (t1, c1) = polygon_signature(source, "source"), polygon_signature(target, "target")
+    if not (np.array_equal(t0, t1) and np.array_equal(c0, c1)):
+        raise EStopError(
+            f"Source and target both have {n0:,} vertices but different faces, so they do not share "
+            "connectivity: register them first."
+        )
+
+
+def write_shape_keys(obj, named_positions):
+    """Adds (or overwrites) shape keys ``name -> (N, 3) positions`` on ``obj``, relative to its Basis."""
+    if obj.data.shape_keys is None:
+        obj.shape_key_add(name="Basis", from_mix=False)
+    blocks = obj.data.shape_keys.key_blocks
+    written = []
+    for name, V in named_positions:
+        block = blocks.get(name) or obj.shape_key_add(name=name, from_mix=False)
+        block.points.foreach_set("co", np.ascontiguousarray(V, dtype=np.float32).ravel())
+        block.value = 0.0
+        written.append(block)
+    obj.data.update()
+    return written
+
+
+def remove_shape_keys(obj, should_remove):
+    """Removes the shape keys whose name satisfies ``should_remove``; returns their names."""
+    key = obj.data.shape_keys
+    if key is None:
+        return []
+    names = [block.name for block in key.key_blocks if block != key.reference_key and should_remove(block.name)]
+    for name in names:
+        obj.shape_key_remove(key.key_blocks[name])
+    return names

@@ -1,0 +1,3 @@
+from . import interpolate
+
+CLASSES = (*interpolate.CLASSES,)

@@ -1,0 +1,124 @@
+import re
+
+import bpy
+import numpy as np
+
+from ..core.arap import ArapInterpolator, linear_interpolate
+from ..core.errors import EStopError
+from ..core.metrics import distortion_report
+from ..core.timing import stepped_keyframes
+from ..estopmotion_addon import mesh_bridge, shape_key_animation
+from .base import EStopOperator
+
+TARGET_KEY = "EStop target"
+_OWN_KEY = re.compile(r"EStop (\d\.\d{3}|target)")
+
+
+def inbetween_key_name(t):
+    return f"EStop {t:.3f}"
+
+
+def is_own_key(name):
+    """Keys this operator writes (and replaces on a rerun); never the user's, nor other steps' keys."""
+    return _OWN_KEY.fullmatch(name) is not None
+
+
+def _other_selected_mesh(context, source):
+    others = [obj for obj in context.selected_objects if obj is not source]
+    if not others:
+        raise EStopError("Select the target key pose too (source active, target selected), or set Target.")
+    meshes = [obj for obj in others if obj.type == 'MESH']
+    if len(meshes) > 1:
+        raise EStopError(f"{len(meshes)} other meshes are selected: select only the source and one target.")
+    if not meshes:
+        raise EStopError(f"The selected '{others[0].name}' is a {others[0].type.lower()}, not a mesh: select a mesh.")
+    return meshes[0]
+
+
+class ESTOPMOTION_OT_interpolate(EStopOperator, bpy.types.Operator):
+    """Generate in-between poses from the active mesh to the target as shape keys"""
+
+    bl_idname = "estopmotion.interpolate"
+    bl_label = "Make In-betweens"
+
+    target: bpy.props.StringProperty(
+        name="Target", description="Name of the object to interpolate to; empty: the other selected mesh",
+    )
+    steps: bpy.props.IntProperty(name="In-betweens", default=9, min=1, max=999, soft_max=48)
+    method: bpy.props.EnumProperty(
+        name="Method", default='ARAP',
+        items=[('ARAP', "As-rigid-as-possible", "Interpolate rotations and stretches per triangle"),
+               ('LINEAR', "Linear", "Interpolate each vertex along a straight line")],
+    )
+    keyframe: bpy.props.BoolProperty(name="Keyframe", default=True, description="Key the poses for stepped playback")
+    frame_start: bpy.props.IntProperty(name="Start Frame", default=1, description="Frame that shows the source pose")
+    frame_step: bpy.props.IntProperty(name="Frames per Pose", default=1, min=1, max=100)
+
+    @classmethod
+    def poll(cls, context):
+        if context.mode != 'OBJECT':
+            cls.poll_message_set("Switch to Object Mode first")
+            return False
+        obj = context.active_object
+        if obj is None or obj.type != 'MESH':
+            cls.poll_message_set("Make the source key pose (a mesh) the active object")
+            return False
+        return True
+
+    def run(self, context):
+        source = context.active_object
+        if self.target:
+            target = bpy.data.objects.get(self.target)
+            if target is None:
+                raise EStopError(f"There is no object named '{self.target}': check the Target name.")
+        else:
+            target = _other_selected_mesh(context, source)
+        if target is source:
+            raise EStopError("Source and target are the same object: pick two key poses.")
+        mesh_bridge.vertex_array(target, "target")  # type check before the connectivity check
+        mesh_bridge.require_same_connectivity(source, target)
+
+        V0 = mesh_bridge.vertex_array(source, "source")
+        V1 = mesh_bridge.vertex_array(target, "target", space_of=source)
+        F = mesh_bridge.triangle_array(source, "source")
+        ts = np.arange(1, self.steps + 1) / (self.steps + 1)
+        if self.method == 'ARAP':
+            frames = ArapInterpolator(V0, V1, F).many(ts)
+        else:
+            frames = np.stack([linear_interpolate(V0, V1, t) for t in ts])
+        report = distortion_report(frames, ts, V0, V1, F)
+        names = [inbetween_key_name(t) for t in ts] + [TARGET_KEY]
+        if self.keyframe:
+            keys, last_frame = stepped_keyframes(len(names) + 1, self.frame_start, self.frame_step)
+
+        # Everything is computed: from here on, write.
+        removed = mesh_bridge.remove_shape_keys(source, is_own_key)
+        mesh_bridge.write_shape_keys(source, list(zip(names, [*frames, V1])))
+        key = source.data.shape_keys
+        shape_key_animation.remove_value_curves(key, set(removed) | set(names))
+        scene = context.scene
+        if self.keyframe:
+            shape_key_animation.key_values_stepped(key, dict(zip(names, keys)))
+            scene.frame_start = min(scene.frame_start, self.frame_start)
+            scene.frame_end = max(scene.frame_end, last_frame)
+            scene.frame_set(scene.frame_current)
+
+        state = scene.estopmotion
+        state.last_source = source.name
+        state.last_method = self.method
+        state.last_area_distortion = report.area_stats["mean_abs"]
+        state.last_has_volume = report.volume is not None
+        state.last_volume_distortion = report.volume_stats["mean_abs"] if report.volume is not None else 0.0
+        volume = f", volume {100 * state.last_volume_distortion:.4f} %" if state.last_has_volume else ""
+        self.report({'INFO'}, f"{len(names)} shape keys on '{source.name}'; mean distortion: "
+                              f"area {100 * state.last_area_distortion:.4f} %{volume}")
+        return {'FINISHED'}
+
+    def invoke(self, context, event):
+        # From the UI, a frame start left alone means the scene's.
+        if not self.properties.is_property_set("frame_start"):
+            self.frame_start = context.scene.frame_start
+        return self.execute(context)
+
+
+CLASSES = (ESTOPMOTION_OT_interpolate,)

@@ -1,0 +1,3 @@
+from . import inbetweens
+
+CLASSES = (*inbetweens.CLASSES,)
