@@ -80,7 +80,12 @@ class ArapInterpolator:
 
         rotation_vectors, stretch = _face_rotations_and_stretches(W0, W1, Fs, diagonal)
         self.rotation_vectors = _consistent_branches(rotation_vectors, Fs)
-        self._stretch = stretch
+        self._angle = np.linalg.norm(self.rotation_vectors, axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            self._axis = np.ascontiguousarray(
+                np.where(self._angle[:, None] > 0, self.rotation_vectors / self._angle[:, None], 0.0).T
+            )
+        self._stretch_columns = np.ascontiguousarray(stretch.transpose(2, 1, 0))  # [d, coordinate, face]
 
         # Area-weighted Poisson system: L = G^T M G is the cotangent Laplacian.
         if len(Fs):
@@ -152,13 +157,32 @@ class ArapInterpolator:
         return out
 
     def _interpolated_gradients(self, t):
-        """Per-face target gradients of the x, y, z coordinate functions at t, in igl.grad's row order."""
-        rotation = rotation_matrices(t * self.rotation_vectors)
-        stretch = (1.0 - t) * np.eye(3) + t * self._stretch
-        affine = rotation @ stretch
+        """Per-face target gradients of the x, y, z coordinate functions at t, in igl.grad's row order.
+
+        Column d of A(t) = R(t) S(t) is R(t) applied to column d of
+        S(t) = (1 - t) I + t S, by Rodrigues' formula on component-major arrays:
+        a few dozen flat numpy operations instead of stacks of 3x3 products.
+        """
+        c = np.cos(t * self._angle)
+        s = np.sin(t * self._angle)
+        omc = 1.0 - c
+        kx, ky, kz = self._axis
+        out = np.empty((3, 3, len(c)))  # [coordinate, column d, face]
+        for d in range(3):
+            vx, vy, vz = t * self._stretch_columns[d]
+            if d == 0:
+                vx = vx + (1.0 - t)
+            elif d == 1:
+                vy = vy + (1.0 - t)
+            else:
+                vz = vz + (1.0 - t)
+            along = (kx * vx + ky * vy + kz * vz) * omc
+            out[0, d] = vx * c + (ky * vz - kz * vy) * s + kx * along
+            out[1, d] = vy * c + (kz * vx - kx * vz) * s + ky * along
+            out[2, d] = vz * c + (kx * vy - ky * vx) * s + kz * along
         # igl.grad stacks all faces' d/dx, then d/dy, then d/dz; coordinate c's
-        # gradient on face f is row c of that face's affine map.
-        return affine.transpose(2, 0, 1).reshape(-1, 3)
+        # gradient on face f is row c of that face's affine map. A view, no copy.
+        return out.reshape(3, -1).T
 
 
 def _vertex_mass(V, F, n):
@@ -169,7 +193,7 @@ def _vertex_mass(V, F, n):
     return np.bincount(F.ravel(), weights=np.repeat(area / 3.0, 3), minlength=n)
 
 
-def _face_frames(V, F, fallback_normals=None):
+def _edges_and_normals(V, F, fallback_normals=None):
     e1 = V[F[:, 1]] - V[F[:, 0]]
     e2 = V[F[:, 2]] - V[F[:, 0]]
     normal = np.cross(e1, e2)
@@ -177,28 +201,70 @@ def _face_frames(V, F, fallback_normals=None):
     with np.errstate(invalid="ignore", divide="ignore"):
         unit = normal / length
     if fallback_normals is not None:
-        bad = ~np.isfinite(unit).all(axis=1) | (length[:, 0] == 0)
+        bad = ~np.isfinite(unit).all(axis=1)
         unit[bad] = fallback_normals[bad]
-    return np.stack([e1, e2, unit], axis=2)  # columns: edge, edge, unit normal
+    return e1, e2, unit, length[:, 0]
 
 
 def _face_rotations_and_stretches(V0, V1, F, diagonal):
     """Polar decomposition A = R S (det R = +1) of each face's source-to-target map."""
     if len(F) == 0:
         return np.zeros((0, 3)), np.zeros((0, 3, 3))
-    P = _face_frames(V0, F)
+    e1, e2, n, double_area = _edges_and_normals(V0, F)
     # A collapsed target triangle has no normal of its own; borrowing the
     # source's keeps its map finite (it is flattened in-plane either way).
-    Q = _face_frames(V1, F, fallback_normals=P[:, :, 2])
-    # A P = Q  <=>  P^T A^T = Q^T
-    A = np.linalg.solve(P.transpose(0, 2, 1), Q.transpose(0, 2, 1)).transpose(0, 2, 1)
-    U, s, Vt = np.linalg.svd(A)
-    flip = np.linalg.det(U @ Vt) < 0
-    U[flip, :, 2] *= -1.0
-    s[flip, 2] *= -1.0
-    R = U @ Vt
-    S = (Vt.transpose(0, 2, 1) * s[:, None, :]) @ Vt
+    f1, f2, m, _ = _edges_and_normals(V1, F, fallback_normals=n)
+    # A [e1 e2 n] = [f1 f2 m]. With n the unit normal, the inverse of
+    # [e1 e2 n] has rows (e2 x n, n x e1) / |e1 x e2| and n: no 3x3 solves.
+    r1 = np.cross(e2, n) / double_area[:, None]
+    r2 = np.cross(n, e1) / double_area[:, None]
+    A = f1[:, :, None] * r1[:, None, :] + f2[:, :, None] * r2[:, None, :] + m[:, :, None] * n[:, None, :]
+    R, S = polar_decomposition(A)
     return rotation_vectors(R), S
+
+
+def polar_decomposition(A, iterations=30):
+    """A = R S with det R = +1 and S symmetric, for a stack of 3x3 matrices.
+
+    Scaled Newton iteration (Higham 1986), X <- (g X + X^-T / g) / 2, on
+    component-major arrays (each column of every matrix is a (3, n) array), so
+    every step is a flat numpy operation: several times faster than a stack of
+    SVDs. Matrices it does not suit (reflections, near-singular maps, any that
+    have not converged) go through the SVD with the sign fix.
+    """
+    A = np.asarray(A, dtype=np.float64)
+    scale = np.sqrt((A * A).sum(axis=(1, 2)))
+    newton = np.linalg.det(A) > 1e-6 * scale**3
+    cols = [np.ascontiguousarray((A[newton, :, j] / scale[newton, None]).T) for j in range(3)]
+    converged = np.zeros(len(cols[0][0]), dtype=bool)
+    for _ in range(iterations):
+        c0, c1, c2 = cols
+        cof = [_cross(c1, c2), _cross(c2, c0), _cross(c0, c1)]  # columns of det * X^-T
+        det = (c0 * cof[0]).sum(axis=0)
+        inv_norm2 = sum((c * c).sum(axis=0) for c in cof) / det**2
+        gamma = np.sqrt(np.sqrt(inv_norm2 / sum((c * c).sum(axis=0) for c in cols)))
+        new = [0.5 * (gamma * c + k / (gamma * det)) for c, k in zip(cols, cof)]
+        change = np.max([np.abs(n - c).max(axis=0) for n, c in zip(new, cols)], axis=0)
+        cols = new
+        converged = change < 1e-13
+        if converged.all():
+            break
+    R = np.empty_like(A)
+    R[newton] = np.stack(cols, axis=2).transpose(1, 0, 2)
+    svd = np.flatnonzero(~newton)
+    svd = np.union1d(svd, np.flatnonzero(newton)[~converged])
+    if len(svd):
+        U, _, Vt = np.linalg.svd(A[svd])
+        flip = np.linalg.det(U) * np.linalg.det(Vt) < 0
+        U[flip, :, 2] *= -1.0
+        R[svd] = U @ Vt
+    S = np.einsum("fji,fjk->fik", R, A)
+    return R, 0.5 * (S + S.transpose(0, 2, 1))
+
+
+def _cross(a, b):
+    """Cross products of component-major (3, n) arrays."""
+    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def rotation_vectors(R):

@@ -38,3 +38,23 @@ def cheburashka():
         return V.astype("float64"), F.astype("int64")
 
     return load
+
+
+_exit_status = 0
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_sessionfinish(session, exitstatus):
+    global _exit_status
+    _exit_status = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    # The PyPI bpy 4.5 module can deadlock in its exit handlers (a worker
+    # thread's condition variable is destroyed while waited on). Everything is
+    # reported by now, so leave without running them.
+    if "bpy" in sys.modules:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_exit_status)

@@ -158,3 +158,19 @@ def test_rotation_vectors_round_trip_including_half_turns():
     r[:3] = [[np.pi, 0, 0], [0, -np.pi, 0], [0, 0, 0]]
     R = rotation_matrices(r)
     assert np.allclose(rotation_matrices(rotation_vectors(R)), R, atol=1e-9)
+
+
+def test_polar_decomposition_matches_svd_including_reflections():
+    from core.arap import polar_decomposition
+    rng = np.random.default_rng(2)
+    A = rng.normal(size=(2000, 3, 3))
+    A[:5] = np.diag([1.0, 1.0, 1e-12])  # nearly singular
+    A[5] = -np.eye(3)  # a reflection
+    R, S = polar_decomposition(A)
+    assert np.allclose(np.linalg.det(R), 1.0)
+    assert np.allclose(R @ S, A, atol=1e-9)
+    assert np.allclose(R.transpose(0, 2, 1) @ R, np.eye(3), atol=1e-9)
+    # where det A > 0, R is the closest rotation: the SVD's U V^T
+    U, _, Vt = np.linalg.svd(A)
+    positive = np.linalg.det(A) > 0
+    assert np.allclose(R[positive], (U @ Vt)[positive], atol=1e-8)

@@ -1,0 +1,48 @@
+"""Run in a fresh Python with BLENDER_USER_RESOURCES set: installs the built zip
+the way Blender does, enables it and runs its operator. Prints one JSON line."""
+
+import json
+import os
+import sys
+
+import bpy
+
+zip_path = sys.argv[1]
+result = bpy.ops.extensions.package_install_files(
+    filepath=zip_path, repo="user_default", enable_on_install=True
+)
+import addon_utils  # noqa: E402  (Blender's own module, available once bpy is)
+
+module_name = "bl_ext.user_default.estopmotion"
+package = sys.modules.get(module_name)
+enabled = [m.__name__ for m in addon_utils.modules() if addon_utils.check(m.__name__)[1]]
+
+import numpy as np  # noqa: E402
+
+from bl_ext.user_default.estopmotion.core.procedural import tentacle_character  # noqa: E402
+
+V0, V1, F = tentacle_character(200.0, rings=24, segments=10)
+for obj in bpy.context.scene.objects:  # the default file has a selected cube
+    obj.select_set(False)
+objects = []
+for name, V in (("Rest", V0), ("Curled", V1)):
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata(V.tolist(), [], F.tolist())
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    obj.select_set(True)
+    objects.append(obj)
+bpy.context.view_layer.objects.active = objects[0]
+status = bpy.ops.estopmotion.interpolate(steps=3)
+keys = [b.name for b in objects[0].data.shape_keys.key_blocks]
+operator_module = bpy.types.ESTOPMOTION_OT_interpolate.__module__
+import scipy  # noqa: E402
+import igl  # noqa: E402
+
+print("RESULT " + json.dumps({
+    "install": sorted(result), "status": sorted(status), "keys": keys,
+    "package_file": package.__file__, "enabled": module_name in enabled,
+    "operator_module": operator_module, "scipy": scipy.__file__, "igl": igl.__file__,
+}))
+sys.stdout.flush()
+os._exit(0)  # see tests/conftest.py: bpy 4.5 can hang in its exit handlers

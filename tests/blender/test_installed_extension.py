@@ -1,0 +1,49 @@
+"""The built zip, installed the way Blender installs extensions, in a sandboxed user folder."""
+
+import json
+import os
+import pathlib
+import subprocess
+import sys
+import sysconfig
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+BUNDLED = ("scipy", "igl", "libigl")
+
+
+def built_zip():
+    zips = sorted((ROOT / "dist").glob("estopmotion-*-linux_x64.zip"))
+    if not zips:
+        pytest.fail("No dist/estopmotion-*-linux_x64.zip: run `make extension` (make test does) first.")
+    return zips[-1]
+
+
+def site_packages_without_bundled(folder):
+    """This environment's packages minus the ones the zip bundles, so they can only come from its wheels."""
+    folder.mkdir()
+    for entry in pathlib.Path(sysconfig.get_paths()["purelib"]).iterdir():
+        if not entry.name.lower().startswith(BUNDLED):
+            (folder / entry.name).symlink_to(entry)
+    return folder
+
+
+def test_zip_installs_enables_and_runs(tmp_path):
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "user"),
+               PYTHONPATH=str(site_packages_without_bundled(tmp_path / "site")))
+    run = subprocess.run(
+        [sys.executable, "-S", str(ROOT / "tests" / "blender" / "installed_check.py"), str(built_zip())],
+        env=env, capture_output=True, text=True, timeout=300,
+    )
+    lines = [line for line in run.stdout.splitlines() if line.startswith("RESULT ")]
+    assert lines, run.stdout[-3000:] + run.stderr[-3000:]
+    result = json.loads(lines[-1][len("RESULT "):])
+    assert result["install"] == ["FINISHED"] and result["enabled"]
+    assert result["operator_module"] == "bl_ext.user_default.estopmotion.operators.interpolate"
+    assert result["package_file"].startswith(str(tmp_path / "user"))
+    assert result["status"] == ["FINISHED"]
+    assert result["keys"] == ["Basis", "EStop 0.250", "EStop 0.500", "EStop 0.750", "EStop target"]
+    # scipy and libigl came from the zip's wheels, for this Python.
+    for module in ("scipy", "igl"):
+        assert result[module].startswith(str(tmp_path / "user" / "extensions" / ".local")), result[module]
