@@ -69,6 +69,7 @@ class ArapInterpolator:
         )
         Fw = Fw[(Fw[:, 0] != Fw[:, 1]) & (Fw[:, 1] != Fw[:, 2]) & (Fw[:, 2] != Fw[:, 0])]
         W0, W1 = V0[keep], V1[keep]
+        self._welded_is_identity = len(keep) == len(V0) and bool(np.all(self._to_welded == np.arange(len(V0))))
         n = W0.shape[0]
         self._W0, self._W1 = W0, W1
 
@@ -96,7 +97,9 @@ class ArapInterpolator:
             G = sp.csr_matrix((0, n))
             GtM = sp.csr_matrix((n, 0))
             L = sp.csc_matrix((n, n))
-        self._G, self._GtM, self._L = G.tocsr(), GtM, L.tocsr()
+        self._GtM = GtM
+        # L X_lin(t) = (1 - t) L W0 + t L W1: two products now instead of one per step.
+        self._L_W0, self._L_W1 = L @ W0, L @ W1
 
         edges = igl.edges(Fw) if len(Fw) else np.zeros((0, 2), dtype=np.int64)
         adjacency = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
@@ -137,27 +140,27 @@ class ArapInterpolator:
         n = self._W0.shape[0]
         # Solve for the correction to the linear interpolation: its right-hand
         # side vanishes at t = 0 and t = 1, so the endpoints are exact.
-        linear = [(1.0 - t) * self._W0 + t * self._W1 for t in ts]
-        rhs = np.empty((n, 3 * len(ts)))
-        for i, (t, X) in enumerate(zip(ts, linear)):
+        # igl minimises 1/2 x'Ax + x'B, so B is minus the right-hand side.
+        B = np.empty((n, 3 * len(ts)), order="F")
+        for i, t in enumerate(ts):
             gradients = self._interpolated_gradients(t)
-            rhs[:, 3 * i:3 * i + 3] = self._GtM @ gradients - self._L @ X
-        known_values = np.zeros((len(self._known), rhs.shape[1]))
+            B[:, 3 * i:3 * i + 3] = (1.0 - t) * self._L_W0 + t * self._L_W1 - self._GtM @ gradients
         correction = igl.min_quad_with_fixed_solve(
-            self._solver, -rhs, known_values, np.zeros((0, rhs.shape[1]))
+            self._solver, B, np.zeros((len(self._known), B.shape[1])), np.zeros((0, B.shape[1]))
         )
         out = np.empty((len(ts),) + self.source_vertices.shape)
-        for i, X in enumerate(linear):
+        for i, t in enumerate(ts):
             delta = correction[:, 3 * i:3 * i + 3]
             shift = np.stack(
                 [np.bincount(self._component, weights=self._mass * delta[:, c], minlength=self._n_comp)
                  for c in range(3)], axis=1,
             ) / self._comp_mass[:, None]
-            out[i] = (X + delta - shift[self._component])[self._to_welded]
+            X = (1.0 - t) * self._W0 + t * self._W1 + delta - shift[self._component]
+            out[i] = X if self._welded_is_identity else X[self._to_welded]
         return out
 
     def _interpolated_gradients(self, t):
-        """Per-face target gradients of the x, y, z coordinate functions at t, in igl.grad's row order.
+        """Per-face target gradients of the x, y, z coordinate functions at t: (3 * faces, 3).
 
         Column d of A(t) = R(t) S(t) is R(t) applied to column d of
         S(t) = (1 - t) I + t S, by Rodrigues' formula on component-major arrays:
@@ -167,7 +170,7 @@ class ArapInterpolator:
         s = np.sin(t * self._angle)
         omc = 1.0 - c
         kx, ky, kz = self._axis
-        out = np.empty((3, 3, len(c)))  # [coordinate, column d, face]
+        out = np.empty((3, len(c), 3))  # [column d, face, coordinate]
         for d in range(3):
             vx, vy, vz = t * self._stretch_columns[d]
             if d == 0:
@@ -177,12 +180,12 @@ class ArapInterpolator:
             else:
                 vz = vz + (1.0 - t)
             along = (kx * vx + ky * vy + kz * vz) * omc
-            out[0, d] = vx * c + (ky * vz - kz * vy) * s + kx * along
-            out[1, d] = vy * c + (kz * vx - kx * vz) * s + ky * along
-            out[2, d] = vz * c + (kx * vy - ky * vx) * s + kz * along
-        # igl.grad stacks all faces' d/dx, then d/dy, then d/dz; coordinate c's
-        # gradient on face f is row c of that face's affine map. A view, no copy.
-        return out.reshape(3, -1).T
+            out[d, :, 0] = vx * c + (ky * vz - kz * vy) * s + kx * along
+            out[d, :, 1] = vy * c + (kz * vx - kx * vz) * s + ky * along
+            out[d, :, 2] = vz * c + (kx * vy - ky * vx) * s + kz * along
+        # Column c: the gradient of coordinate c on every face, in igl.grad's
+        # row order (all faces' d/dx, then d/dy, then d/dz).
+        return out.reshape(-1, 3)
 
 
 def _vertex_mass(V, F, n):

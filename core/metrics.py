@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import igl
 import numpy as np
+import scipy.sparse as sp
 
 
 def surface_area(vertices, faces):
@@ -28,15 +29,16 @@ def is_closed(faces):
     F = np.asarray(faces, dtype=np.int64)
     if len(F) == 0:
         return False
-    directed = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
-    forward = np.unique(directed, axis=0)
-    if len(forward) != len(directed):
-        return False  # an edge traversed twice the same way: open, non-manifold or misoriented
-    backward = np.unique(directed[:, ::-1], axis=0)
-    return bool(np.array_equal(forward, backward))
+    n = int(F.max()) + 1
+    tails, heads = F.ravel(), F[:, [1, 2, 0]].ravel()
+    directed = sp.coo_matrix((np.ones(len(tails)), (tails, heads)), shape=(n, n)).tocsr()
+    if directed.nnz != len(tails):
+        return False  # an edge traversed twice the same way: non-manifold or misoriented
+    return (directed - directed.T).count_nonzero() == 0
 
 
 def relative_changes(measure, frames, ts, source_vertices, target_vertices):
+    # The general form of what distortion_report computes per measure.
     """(m(frame) - m_ref) / m_ref per frame, m_ref = (1 - t) m(source) + t m(target)."""
     m0, m1 = measure(source_vertices), measure(target_vertices)
     ts = np.asarray(ts, dtype=np.float64)
@@ -52,7 +54,7 @@ class DistortionReport:
     ts: np.ndarray
     area: np.ndarray
     volume: np.ndarray | None
-    edge_length: np.ndarray  # mean over edges of |relative length change|, per step
+    edge_length: np.ndarray | None  # mean over edges of |relative length change|, per step
 
     @staticmethod
     def _stats(values):
@@ -74,21 +76,29 @@ class DistortionReport:
         return self._stats(self.edge_length)
 
 
-def distortion_report(frames, ts, source_vertices, target_vertices, faces):
-    """Area, volume and edge-length distortion of ``frames`` (poses at times ``ts``)."""
+def distortion_report(frames, ts, source_vertices, target_vertices, faces, edge_lengths=True):
+    """Area, volume and (optionally) edge-length distortion of ``frames`` (poses at times ``ts``)."""
     F = np.asarray(faces, dtype=np.int64)
-    V0 = np.asarray(source_vertices, dtype=np.float64)
-    V1 = np.asarray(target_vertices, dtype=np.float64)
-    area = relative_changes(lambda X: surface_area(X, F), frames, ts, V0, V1)
-    volume = None
-    if is_closed(F):
-        volume = relative_changes(lambda X: enclosed_volume(X, F), frames, ts, V0, V1)
-    E = igl.edges(F)
-    length = lambda X: np.linalg.norm(X[E[:, 0]] - X[E[:, 1]], axis=1)
-    l0, l1 = length(V0), length(V1)
-    edge = []
-    for t, X in zip(np.asarray(ts, dtype=np.float64), frames):
-        reference = (1.0 - t) * l0 + t * l1
-        ok = reference > 0
-        edge.append(float(np.mean(np.abs(length(X)[ok] - reference[ok]) / reference[ok])) if ok.any() else 0.0)
-    return DistortionReport(np.asarray(ts, dtype=np.float64), area, volume, np.array(edge))
+    ts = np.asarray(ts, dtype=np.float64)
+    closed = is_closed(F)
+    E = igl.edges(F) if edge_lengths else None
+
+    def measures(X):
+        X = np.asarray(X, dtype=np.float64)
+        area = surface_area(X, F)
+        volume = enclosed_volume(X, F) if closed else np.nan
+        lengths = np.linalg.norm(X[E[:, 0]] - X[E[:, 1]], axis=1) if edge_lengths else None
+        return area, volume, lengths
+
+    (a0, v0, l0), (a1, v1, l1) = measures(source_vertices), measures(target_vertices)
+    area, volume, edge = [], [], []
+    for t, X in zip(ts, frames):
+        a, v, lengths = measures(X)
+        area.append(a / ((1.0 - t) * a0 + t * a1) - 1.0)
+        volume.append(v / ((1.0 - t) * v0 + t * v1) - 1.0)
+        if edge_lengths:
+            reference = (1.0 - t) * l0 + t * l1
+            ok = reference > 0
+            edge.append(float(np.mean(np.abs(lengths[ok] / reference[ok] - 1.0))) if ok.any() else 0.0)
+    return DistortionReport(ts, np.array(area), np.array(volume) if closed else None,
+                            np.array(edge) if edge_lengths else None)

@@ -86,7 +86,7 @@ class ESTOPMOTION_OT_interpolate(EStopOperator, bpy.types.Operator):
             frames = ArapInterpolator(V0, V1, F).many(ts)
         else:
             frames = np.stack([linear_interpolate(V0, V1, t) for t in ts])
-        report = distortion_report(frames, ts, V0, V1, F)
+        report = distortion_report(frames, ts, V0, V1, F, edge_lengths=False)
         names = [inbetween_key_name(t) for t in ts] + [TARGET_KEY]
         if self.keyframe:
             keys, last_frame = stepped_keyframes(len(names) + 1, self.frame_start, self.frame_step)

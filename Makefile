@@ -1,0 +1,48 @@
+# E-StopMotion developer commands. `make demo` and `make test` work on a fresh machine.
+SHELL := /bin/bash
+PY313 ?= $(shell PYENV_VERSION=3.13.0 pyenv which python 2>/dev/null || command -v python3.13)
+PY311 ?= $(shell PYENV_VERSION=3.11.7 pyenv which python 2>/dev/null || command -v python3.11)
+VENV52 := .venv/bpy52
+VENV45 := .venv/bpy45
+BLENDER_EXT = $(VENV52)/bin/python $(wildcard $(VENV52)/lib/python3.13/site-packages/bpy/*/scripts/addons_core/bl_pkg/cli/blender_ext.py)
+PYTEST_ARGS ?=
+VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' blender_manifest.toml)
+
+.PHONY: setup test demo bench extension clean
+setup: $(VENV52)/.installed $(VENV45)/.installed
+
+$(VENV52)/.installed: requirements/bpy52.txt
+	test -n "$(PY313)" || { echo "Python 3.13 not found (pyenv 3.13.0 or python3.13)"; exit 1; }
+	$(PY313) -m venv $(VENV52)
+	$(VENV52)/bin/pip install --quiet -r $<
+	touch $@
+
+$(VENV45)/.installed: requirements/bpy45.txt
+	test -n "$(PY311)" || { echo "Python 3.11 not found (pyenv 3.11.7 or python3.11)"; exit 1; }
+	$(PY311) -m venv $(VENV45)
+	$(VENV45)/bin/pip install --quiet -r $<
+	touch $@
+
+# dist/estopmotion-<version>-<platform>.zip for linux-x64, windows-x64, macos-arm64,
+# built and validated by Blender's own extension tool.
+extension: $(VENV52)/.installed
+	$(VENV52)/bin/python scripts/fetch_wheels.py
+	rm -f dist/estopmotion-*.zip
+	mkdir -p dist
+	$(BLENDER_EXT) build --source-dir . --output-dir dist --split-platforms
+	for zip in dist/estopmotion-$(VERSION)-*.zip; do $(BLENDER_EXT) validate "$$zip" || exit 1; done
+
+# The whole suite against Blender 5.2 (Python 3.13) and Blender 4.5 (Python 3.11).
+test: setup extension
+	$(VENV52)/bin/python -m pytest -q $(PYTEST_ARGS) tests
+	$(VENV45)/bin/python -m pytest -q $(PYTEST_ARGS) tests
+
+# The main job, headless, on the built-in character: out/demo.blend and out/demo.png.
+demo: $(VENV52)/.installed
+	$(VENV52)/bin/python scripts/demo.py --output out
+
+bench: $(VENV52)/.installed
+	$(VENV52)/bin/python scripts/bench_arap.py
+
+clean:
+	rm -rf dist out wheels

@@ -1,0 +1,139 @@
+"""ARAP in-betweens benchmark (``make bench``): distortion in the paper's Table 1/2
+layout, then speed at 3.5k faces and at 100k vertices, core and in Blender.
+
+Prints its figures beside the targets of issue 2. Timings are the best of a
+few runs (this is a shared 2-core machine).
+"""
+
+import pathlib
+import sys
+import time
+
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "scripts"))
+
+from core.arap import ArapInterpolator, linear_interpolate  # noqa: E402
+from core.metrics import distortion_report  # noqa: E402
+from core.procedural import tentacle_character  # noqa: E402
+
+SHARED = ROOT.parent / "shared" / "data" / "cheburashka"
+
+
+def best_of(runs, fn):
+    times, result = [], None
+    for _ in range(runs):
+        start = time.perf_counter()
+        result = fn()
+        times.append(time.perf_counter() - start)
+    return min(times), result
+
+
+def distortion_rows(name, V0, V1, F, steps=9):
+    ts = np.arange(1, steps + 1) / (steps + 1)
+    arap = ArapInterpolator(V0, V1, F).many(ts)
+    linear = [linear_interpolate(V0, V1, t) for t in ts]
+    rows = []
+    for method, frames in (("linear", linear), ("ARAP", arap)):
+        r = distortion_report(frames, ts, V0, V1, F)
+        a, v = r.area_stats, r.volume_stats
+        rows.append((name, method, a["mean_abs"], a["std"], v["mean_abs"] if v else np.nan,
+                     v["std"] if v else np.nan, r.edge_stats["mean_abs"]))
+    return rows
+
+
+def print_distortion(rows):
+    print("Table 1/2: relative change over the in-betweens (t = 0.1 ... 0.9), vs (1-t) A(src) + t A(tgt)")
+    print(f"{'pair':34s} {'method':7s} {'area |mean|':>12s} {'area sd':>10s} {'vol |mean|':>12s} "
+          f"{'vol sd':>10s} {'edge |mean|':>12s}")
+    for name, method, am, asd, vm, vsd, em in rows:
+        print(f"{name:34s} {method:7s} {am:12.3e} {asd:10.3e} {vm:12.3e} {vsd:10.3e} {em:12.3e}")
+
+
+def core_timing(label, V0, V1, F, steps):
+    ts = np.arange(1, steps + 1) / (steps + 1)
+    factor, interpolator = best_of(3, lambda: ArapInterpolator(V0, V1, F))
+    solve, _ = best_of(3, lambda: interpolator.many(ts))
+    print(f"{label:34s} V={len(V0):7,d} F={len(F):7,d}  factor {factor * 1e3:8.1f} ms   "
+          f"per step {solve / steps * 1e3:7.2f} ms   {steps} steps incl. factor {(factor + solve) * 1e3:8.1f} ms")
+    return factor + solve
+
+
+def blender_timing(V0, V1, F, steps):
+    import bpy
+    from dev_extension import load_from_source
+
+    load_from_source()
+    from estopmotion.estopmotion_addon import mesh_bridge
+
+    def scene():
+        bpy.ops.wm.read_homefile(use_empty=True)
+        objects = []
+        for name, V in (("Rest", V0), ("Pose", V1)):
+            mesh = bpy.data.meshes.new(name)
+            mesh.vertices.add(len(V))
+            mesh.vertices.foreach_set("co", V.astype(np.float32).ravel())
+            mesh.loops.add(3 * len(F))
+            mesh.loops.foreach_set("vertex_index", F.astype(np.int32).ravel())
+            mesh.polygons.add(len(F))
+            mesh.polygons.foreach_set("loop_start", np.arange(0, 3 * len(F), 3, dtype=np.int32))
+            mesh.update()
+            obj = bpy.data.objects.new(name, mesh)
+            bpy.context.scene.collection.objects.link(obj)
+            obj.select_set(True)
+            objects.append(obj)
+        bpy.context.view_layer.objects.active = objects[0]
+        return objects[0]
+
+    timings = []
+    for _ in range(3):
+        source = scene()
+        start = time.perf_counter()
+        bpy.ops.estopmotion.interpolate(steps=steps)
+        timings.append(time.perf_counter() - start)
+    frames = np.repeat(V0[None], steps + 1, axis=0)
+    names = [f"bench {i}" for i in range(steps + 1)]
+    write, _ = best_of(3, lambda: mesh_bridge.write_shape_keys(source, list(zip(names, frames))))
+    return min(timings), write
+
+
+def main():
+    rows = []
+    if SHARED.exists():
+        import igl
+
+        V0, F = igl.read_triangle_mesh(str(SHARED / "cheburashka_rest.obj"))
+        V1, _ = igl.read_triangle_mesh(str(SHARED / "poses-2_cheburashka-01.obj"))
+        rows += distortion_rows("cheburashka rest -> poses-2/01", V0, V1, F.astype(np.int64))
+    else:
+        print(f"(no {SHARED}: cheburashka rows left out)")
+    V0, V1, F = tentacle_character(270.0)
+    rows += distortion_rows("synthetic tentacle, 270 deg curl", V0, V1, F)
+    print_distortion(rows)
+    curl = [r for r in rows if r[0].startswith("synthetic") and r[1] == "ARAP"][0]
+    print(f"target: curl mean |area| and |volume| <= 1e-4: area {curl[2]:.2e}, volume {curl[4]:.2e} -> "
+          f"{'met' if max(curl[2], curl[4]) <= 1e-4 else 'MISSED'}")
+    print()
+
+    print("Speed (best of 3)")
+    small = tentacle_character(200.0, rings=56, segments=32)
+    t_small = core_timing("3.5k faces, 10 in-betweens", *small, steps=10)
+    large = tentacle_character(200.0, rings=1000, segments=100)
+    t_large = core_timing("100k vertices, 24 in-betweens", *large, steps=24)
+    t_op, t_write = blender_timing(*large, steps=24)
+    print(f"{'bpy: shape-key writes (25 keys)':34s} {t_write * 1e3:8.1f} ms")
+    print(f"{'bpy: estopmotion.interpolate':34s} {t_op * 1e3:8.1f} ms  (24 in-betweens on 100k vertices: read, "
+          "solve, metrics, shape keys, keyframes)")
+    print(f"target: 10 steps of a 3.5k-face pair <= 0.1 s: {t_small:.3f} s -> {'met' if t_small <= 0.1 else 'MISSED'}")
+    print(f"target: 24 in-betweens of 100k vertices <= 3 s incl. shape-key writes: core + writes "
+          f"{t_large + t_write:.2f} s, whole operator {t_op:.2f} s -> {'met' if t_op <= 3.0 else 'MISSED'}")
+
+
+if __name__ == "__main__":
+    main()
+    sys.stdout.flush()
+    import os
+
+    os._exit(0)  # the bpy module can hang in its exit handlers (see tests/conftest.py)
