@@ -154,3 +154,29 @@ def test_undo_restores_the_scene(pair):
     assert bpy.context.scene.estopmotion.last_source == ""
     bpy.ops.ed.redo()
     assert len(bpy.data.objects["Rest"].data.shape_keys.key_blocks) == 5
+
+
+def test_quads_and_ngons_are_triangulated_for_the_solve():
+    """Artists' meshes are mostly quads: the bridge triangulates through loop_triangles."""
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=16, ring_count=8)  # quads + triangle fans
+    source = bpy.context.active_object
+    target = source.copy()
+    target.data = source.data.copy()
+    bpy.context.scene.collection.objects.link(target)
+    co = np.empty(len(target.data.vertices) * 3, dtype=np.float32)
+    target.data.vertices.foreach_get("co", co)
+    co = co.reshape(-1, 3)
+    co[:, 2] *= 1.5  # stretch the copy
+    target.data.vertices.foreach_set("co", co.ravel())
+    target.data.update()
+    select_pair(source, target)
+    assert bpy.ops.estopmotion.interpolate(steps=1, keyframe=False) == {'FINISHED'}
+    half = shape_key_positions(source, "EStop 0.500")
+    base = shape_key_positions(source, "Basis")
+    mesh = source.data
+    mesh.calc_loop_triangles()
+    tris = np.empty(3 * len(mesh.loop_triangles), dtype=np.int32)
+    mesh.loop_triangles.foreach_get("vertices", tris)
+    expected = ArapInterpolator(base, co.astype(np.float64), tris.reshape(-1, 3))(0.5)
+    assert np.abs(half - expected).max() < 1e-5
+    assert 2.4 < np.ptp(half[:, 2]) < 2.6  # half-way between heights 2 and 3
