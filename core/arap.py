@@ -64,12 +64,20 @@ class ArapInterpolator:
 
         # Vertices that coincide in both poses are one material point split by a
         # seam (UVs, sharp edges): solve them as one, or the pieces drift apart.
-        _, keep, self._to_welded, Fw = igl.remove_duplicate_vertices(
-            np.hstack([V0, V1]), F, 1e-9 * diagonal
-        )
+        _, keep, to_welded = igl.remove_duplicate_vertices(np.hstack([V0, V1]), 1e-9 * diagonal)
+        self._welded_is_identity = len(keep) == len(V0)
+        if self._welded_is_identity:
+            keep, to_welded = np.arange(len(V0)), np.arange(len(V0))
+        else:
+            # Number the welded vertices in their original order: it keeps memory locality.
+            order = np.argsort(keep)
+            rank = np.empty_like(order)
+            rank[order] = np.arange(len(order))
+            keep, to_welded = keep[order], rank[to_welded]
+        self._to_welded = to_welded
+        Fw = to_welded[F]
         Fw = Fw[(Fw[:, 0] != Fw[:, 1]) & (Fw[:, 1] != Fw[:, 2]) & (Fw[:, 2] != Fw[:, 0])]
         W0, W1 = V0[keep], V1[keep]
-        self._welded_is_identity = len(keep) == len(V0) and bool(np.all(self._to_welded == np.arange(len(V0))))
         n = W0.shape[0]
         self._W0, self._W1 = W0, W1
 
@@ -155,8 +163,13 @@ class ArapInterpolator:
                 [np.bincount(self._component, weights=self._mass * delta[:, c], minlength=self._n_comp)
                  for c in range(3)], axis=1,
             ) / self._comp_mass[:, None]
-            X = (1.0 - t) * self._W0 + t * self._W1 + delta - shift[self._component]
-            out[i] = X if self._welded_is_identity else X[self._to_welded]
+            X = out[i] if self._welded_is_identity else np.empty_like(self._W0)
+            np.multiply(self._W0, 1.0 - t, out=X)
+            X += t * self._W1
+            X += delta
+            X -= shift[self._component]
+            if not self._welded_is_identity:
+                out[i] = X[self._to_welded]
         return out
 
     def _interpolated_gradients(self, t):
@@ -166,23 +179,24 @@ class ArapInterpolator:
         S(t) = (1 - t) I + t S, by Rodrigues' formula on component-major arrays:
         a few dozen flat numpy operations instead of stacks of 3x3 products.
         """
-        c = np.cos(t * self._angle)
-        s = np.sin(t * self._angle)
-        omc = 1.0 - c
-        kx, ky, kz = self._axis
-        out = np.empty((3, len(c), 3))  # [column d, face, coordinate]
-        for d in range(3):
-            vx, vy, vz = t * self._stretch_columns[d]
-            if d == 0:
-                vx = vx + (1.0 - t)
-            elif d == 1:
-                vy = vy + (1.0 - t)
-            else:
-                vz = vz + (1.0 - t)
-            along = (kx * vx + ky * vy + kz * vz) * omc
-            out[d, :, 0] = vx * c + (ky * vz - kz * vy) * s + kx * along
-            out[d, :, 1] = vy * c + (kz * vx - kx * vz) * s + ky * along
-            out[d, :, 2] = vz * c + (kx * vy - ky * vx) * s + kz * along
+        out = np.empty((3, len(self._angle), 3))  # [column d, face, coordinate]
+        for part in chunks(len(self._angle)):
+            angle = t * self._angle[part]
+            c, s = np.cos(angle), np.sin(angle)
+            omc = 1.0 - c
+            kx, ky, kz = self._axis[:, part]
+            for d in range(3):
+                vx, vy, vz = t * self._stretch_columns[d][:, part]
+                if d == 0:
+                    vx = vx + (1.0 - t)
+                elif d == 1:
+                    vy = vy + (1.0 - t)
+                else:
+                    vz = vz + (1.0 - t)
+                along = (kx * vx + ky * vy + kz * vz) * omc
+                out[d, part, 0] = vx * c + (ky * vz - kz * vy) * s + kx * along
+                out[d, part, 1] = vy * c + (kz * vx - kx * vz) * s + ky * along
+                out[d, part, 2] = vz * c + (kx * vy - ky * vx) * s + kz * along
         # Column c: the gradient of coordinate c on every face, in igl.grad's
         # row order (all faces' d/dx, then d/dy, then d/dz).
         return out.reshape(-1, 3)
@@ -238,20 +252,24 @@ def polar_decomposition(A, iterations=30):
     A = np.asarray(A, dtype=np.float64)
     scale = np.sqrt((A * A).sum(axis=(1, 2)))
     newton = np.linalg.det(A) > 1e-6 * scale**3
-    cols = [np.ascontiguousarray((A[newton, :, j] / scale[newton, None]).T) for j in range(3)]
-    converged = np.zeros(len(cols[0][0]), dtype=bool)
-    for _ in range(iterations):
-        c0, c1, c2 = cols
-        cof = [_cross(c1, c2), _cross(c2, c0), _cross(c0, c1)]  # columns of det * X^-T
-        det = (c0 * cof[0]).sum(axis=0)
-        inv_norm2 = sum((c * c).sum(axis=0) for c in cof) / det**2
-        gamma = np.sqrt(np.sqrt(inv_norm2 / sum((c * c).sum(axis=0) for c in cols)))
-        new = [0.5 * (gamma * c + k / (gamma * det)) for c, k in zip(cols, cof)]
-        change = np.max([np.abs(n - c).max(axis=0) for n, c in zip(new, cols)], axis=0)
-        cols = new
-        converged = change < 1e-13
-        if converged.all():
-            break
+    X = np.ascontiguousarray((A[newton] / scale[newton, None, None]).transpose(2, 1, 0))  # [column, row, matrix]
+    converged = np.zeros(X.shape[2], dtype=bool)
+    for part in chunks(X.shape[2]):
+        cols = list(X[:, :, part])
+        for _ in range(iterations):
+            c0, c1, c2 = cols
+            cof = [_cross(c1, c2), _cross(c2, c0), _cross(c0, c1)]  # columns of det * X^-T
+            det = (c0 * cof[0]).sum(axis=0)
+            inv_norm2 = sum((c * c).sum(axis=0) for c in cof) / det**2
+            gamma = np.sqrt(np.sqrt(inv_norm2 / sum((c * c).sum(axis=0) for c in cols)))
+            new = [0.5 * (gamma * c + k / (gamma * det)) for c, k in zip(cols, cof)]
+            change = np.max([np.abs(n - c).max(axis=0) for n, c in zip(new, cols)], axis=0)
+            cols = new
+            if change.max() < 1e-13:
+                break
+        X[:, :, part] = cols
+        converged[part] = change < 1e-13
+    cols = list(X)
     R = np.empty_like(A)
     R[newton] = np.stack(cols, axis=2).transpose(1, 0, 2)
     svd = np.flatnonzero(~newton)
@@ -263,6 +281,12 @@ def polar_decomposition(A, iterations=30):
         R[svd] = U @ Vt
     S = np.einsum("fji,fjk->fik", R, A)
     return R, 0.5 * (S + S.transpose(0, 2, 1))
+
+
+def chunks(n, size=8192):
+    """Slices of ``range(n)``. Elementwise work on blocks this small stays in the
+    CPU cache and reuses freed memory, several times faster than on whole arrays."""
+    return [slice(start, min(start + size, n)) for start in range(0, n, size)]
 
 
 def _cross(a, b):

@@ -12,6 +12,8 @@ import igl
 import numpy as np
 import scipy.sparse as sp
 
+from .arap import _cross, chunks
+
 
 def surface_area(vertices, faces):
     return float(igl.doublearea(np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64)).sum() / 2)
@@ -84,11 +86,16 @@ def distortion_report(frames, ts, source_vertices, target_vertices, faces, edge_
     E = igl.edges(F) if edge_lengths else None
 
     def measures(X):
-        X = np.asarray(X, dtype=np.float64)
-        area = surface_area(X, F)
-        volume = enclosed_volume(X, F) if closed else np.nan
-        lengths = np.linalg.norm(X[E[:, 0]] - X[E[:, 1]], axis=1) if edge_lengths else None
-        return area, volume, lengths
+        XT = np.ascontiguousarray(np.asarray(X, dtype=np.float64).T)
+        area = volume = 0.0
+        for part in chunks(len(F)):
+            # One gather of the corners serves both; (b-a) x (c-a) = b x c + c x a + a x b.
+            a, b, c = (XT[:, F[part, k]] for k in range(3))
+            bc = _cross(b, c)
+            area += 0.5 * np.sqrt(((bc + _cross(c, a) + _cross(a, b)) ** 2).sum(axis=0)).sum()
+            volume += (a * bc).sum() / 6.0
+        lengths = np.linalg.norm(XT[:, E[:, 0]] - XT[:, E[:, 1]], axis=0) if edge_lengths else None
+        return area, volume if closed else np.nan, lengths
 
     (a0, v0, l0), (a1, v1, l1) = measures(source_vertices), measures(target_vertices)
     area, volume, edge = [], [], []
