@@ -19,6 +19,7 @@ import igl
 import scipy.sparse as sp
 from scipy.sparse import csgraph
 
+from .elementwise import chunks, cross_rows
 from .errors import EStopError
 from .meshcheck import as_faces, as_vertices, bounding_box_diagonal
 
@@ -84,10 +85,9 @@ class ArapInterpolator:
         area0 = 0.5 * igl.doublearea(W0, Fw) if len(Fw) else np.zeros(0)
         solid = area0 > _DEGENERATE_AREA * diagonal**2
         Fs = Fw[solid]
-        self._solid_faces = Fs
         self._area = area0[solid]
 
-        rotation_vectors, stretch = _face_rotations_and_stretches(W0, W1, Fs, diagonal)
+        rotation_vectors, stretch = _face_rotations_and_stretches(W0, W1, Fs)
         self.rotation_vectors = _consistent_branches(rotation_vectors, Fs)
         self._angle = np.linalg.norm(self.rotation_vectors, axis=1)
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -102,7 +102,6 @@ class ArapInterpolator:
             GtM = (G.T @ sp.diags(np.tile(self._area, 3))).tocsr()
             L = (GtM @ G).tocsc()
         else:
-            G = sp.csr_matrix((0, n))
             GtM = sp.csr_matrix((n, 0))
             L = sp.csc_matrix((n, n))
         self._GtM = GtM
@@ -143,7 +142,9 @@ class ArapInterpolator:
     def many(self, ts):
         """Vertices at each t in ``ts``: an array of shape ``(len(ts), N, 3)``."""
         ts = np.asarray(ts, dtype=np.float64).ravel()
-        if ts.size and (ts.min() < 0.0 or ts.max() > 1.0):
+        if ts.size == 0:
+            return np.empty((0,) + self.source_vertices.shape)
+        if (ts.min() < 0.0 or ts.max() > 1.0):
             raise EStopError(f"Interpolation times must lie in [0, 1], got {ts.min():g} to {ts.max():g}.")
         n = self._W0.shape[0]
         # Solve for the correction to the linear interpolation: its right-hand
@@ -223,7 +224,7 @@ def _edges_and_normals(V, F, fallback_normals=None):
     return e1, e2, unit, length[:, 0]
 
 
-def _face_rotations_and_stretches(V0, V1, F, diagonal):
+def _face_rotations_and_stretches(V0, V1, F):
     """Polar decomposition A = R S (det R = +1) of each face's source-to-target map."""
     if len(F) == 0:
         return np.zeros((0, 3)), np.zeros((0, 3, 3))
@@ -258,7 +259,7 @@ def polar_decomposition(A, iterations=30):
         cols = list(X[:, :, part])
         for _ in range(iterations):
             c0, c1, c2 = cols
-            cof = [_cross(c1, c2), _cross(c2, c0), _cross(c0, c1)]  # columns of det * X^-T
+            cof = [cross_rows(c1, c2), cross_rows(c2, c0), cross_rows(c0, c1)]  # columns of det * X^-T
             det = (c0 * cof[0]).sum(axis=0)
             inv_norm2 = sum((c * c).sum(axis=0) for c in cof) / det**2
             gamma = np.sqrt(np.sqrt(inv_norm2 / sum((c * c).sum(axis=0) for c in cols)))
@@ -281,17 +282,6 @@ def polar_decomposition(A, iterations=30):
         R[svd] = U @ Vt
     S = np.einsum("fji,fjk->fik", R, A)
     return R, 0.5 * (S + S.transpose(0, 2, 1))
-
-
-def chunks(n, size=8192):
-    """Slices of ``range(n)``. Elementwise work on blocks this small stays in the
-    CPU cache and reuses freed memory, several times faster than on whole arrays."""
-    return [slice(start, min(start + size, n)) for start in range(0, n, size)]
-
-
-def _cross(a, b):
-    """Cross products of component-major (3, n) arrays."""
-    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def rotation_vectors(R):

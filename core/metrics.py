@@ -12,18 +12,30 @@ import igl
 import numpy as np
 import scipy.sparse as sp
 
-from .arap import _cross, chunks
+from .elementwise import chunks, cross_rows
+
+
+def area_and_volume(vertices, faces):
+    """Surface area and signed enclosed volume (meaningful for closed, outward-oriented surfaces)."""
+    XT = np.ascontiguousarray(np.asarray(vertices, dtype=np.float64).T)
+    F = np.asarray(faces, dtype=np.int64)
+    area = volume = 0.0
+    for part in chunks(len(F)):
+        # One gather of the corners serves both; (b-a) x (c-a) = b x c + c x a + a x b.
+        a, b, c = (XT[:, F[part, k]] for k in range(3))
+        bc = cross_rows(b, c)
+        area += 0.5 * np.sqrt(((bc + cross_rows(c, a) + cross_rows(a, b)) ** 2).sum(axis=0)).sum()
+        volume += (a * bc).sum() / 6.0
+    return float(area), float(volume)
 
 
 def surface_area(vertices, faces):
-    return float(igl.doublearea(np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64)).sum() / 2)
+    return area_and_volume(vertices, faces)[0]
 
 
 def enclosed_volume(vertices, faces):
     """Signed volume enclosed by a closed, consistently oriented surface (positive for outward normals)."""
-    V = np.asarray(vertices, dtype=np.float64)
-    F = np.asarray(faces, dtype=np.int64)
-    return float(np.einsum("ij,ij->i", V[F[:, 0]], np.cross(V[F[:, 1]], V[F[:, 2]])).sum() / 6.0)
+    return area_and_volume(vertices, faces)[1]
 
 
 def is_closed(faces):
@@ -37,16 +49,6 @@ def is_closed(faces):
     if directed.nnz != len(tails):
         return False  # an edge traversed twice the same way: non-manifold or misoriented
     return (directed - directed.T).count_nonzero() == 0
-
-
-def relative_changes(measure, frames, ts, source_vertices, target_vertices):
-    # The general form of what distortion_report computes per measure.
-    """(m(frame) - m_ref) / m_ref per frame, m_ref = (1 - t) m(source) + t m(target)."""
-    m0, m1 = measure(source_vertices), measure(target_vertices)
-    ts = np.asarray(ts, dtype=np.float64)
-    reference = (1.0 - ts) * m0 + ts * m1
-    values = np.array([measure(X) for X in frames])
-    return (values - reference) / reference
 
 
 @dataclass
@@ -86,15 +88,9 @@ def distortion_report(frames, ts, source_vertices, target_vertices, faces, edge_
     E = igl.edges(F) if edge_lengths else None
 
     def measures(X):
-        XT = np.ascontiguousarray(np.asarray(X, dtype=np.float64).T)
-        area = volume = 0.0
-        for part in chunks(len(F)):
-            # One gather of the corners serves both; (b-a) x (c-a) = b x c + c x a + a x b.
-            a, b, c = (XT[:, F[part, k]] for k in range(3))
-            bc = _cross(b, c)
-            area += 0.5 * np.sqrt(((bc + _cross(c, a) + _cross(a, b)) ** 2).sum(axis=0)).sum()
-            volume += (a * bc).sum() / 6.0
-        lengths = np.linalg.norm(XT[:, E[:, 0]] - XT[:, E[:, 1]], axis=0) if edge_lengths else None
+        X = np.asarray(X, dtype=np.float64)
+        area, volume = area_and_volume(X, F)
+        lengths = np.linalg.norm(X[E[:, 0]] - X[E[:, 1]], axis=1) if edge_lengths else None
         return area, volume if closed else np.nan, lengths
 
     (a0, v0, l0), (a1, v1, l1) = measures(source_vertices), measures(target_vertices)

@@ -174,3 +174,22 @@ def test_polar_decomposition_matches_svd_including_reflections():
     U, _, Vt = np.linalg.svd(A)
     positive = np.linalg.det(A) > 0
     assert np.allclose(R[positive], (U @ Vt)[positive], atol=1e-8)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_fuzz_random_meshes_never_give_nan(seed):
+    """Random soups: repeated and collapsed triangles, shared and loose vertices, coincident points."""
+    rng = np.random.default_rng(100 + seed)
+    n = int(rng.integers(3, 40))
+    V0 = rng.normal(size=(n, 3))
+    V0[rng.random(n) < 0.2] = V0[0]  # coincident vertices
+    V1 = V0 @ rotation_matrices([rng.normal(size=3) * 2])[0].T + rng.normal(scale=0.3, size=(n, 3))
+    m = int(rng.integers(1, 3 * n))
+    F = rng.integers(0, n, size=(m, 3))
+    collapsed = rng.random(m) < 0.1
+    F[collapsed, 2] = F[collapsed, 0]  # index-degenerate triangles
+    F[: m // 4] = F[0]  # repeated face
+    frames = ArapInterpolator(V0, V1, F).many(np.linspace(0, 1, 5))
+    assert np.isfinite(frames).all()
+    d = max(diagonal(V0), diagonal(V1))
+    assert np.abs(frames[0] - V0).max() <= 1e-9 * d and np.abs(frames[-1] - V1).max() <= 1e-9 * d

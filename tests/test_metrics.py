@@ -1,7 +1,8 @@
 import igl
 import numpy as np
+import pytest
 
-from core.metrics import distortion_report, enclosed_volume, is_closed, relative_changes, surface_area
+from core.metrics import distortion_report, enclosed_volume, is_closed, surface_area
 
 
 def cube():
@@ -21,14 +22,13 @@ def test_cube_measures():
     assert not is_closed(np.vstack([F[:-1], F[-1:, ::-1]]))  # one face flipped
 
 
-def test_relative_changes_use_the_blended_reference():
+def test_changes_are_relative_to_the_blended_reference():
     V, F = cube()
-    # source area 6, target area 24 (scaled 2x): reference at t=0.5 is 15
-    frames = [V * np.sqrt(15 / 6)]
-    change = relative_changes(lambda X: surface_area(X, F), frames, [0.5], V, 2 * V)
-    assert np.allclose(change, 0.0)
-    change = relative_changes(lambda X: surface_area(X, F), [V], [0.5], V, 2 * V)
-    assert np.allclose(change, 6 / 15 - 1)
+    # source area 6, target 24 (scaled 2x): at t = 0.5 the reference area is 15, volume 4.5
+    report = distortion_report([V * np.sqrt(15 / 6), V], [0.5, 0.5], V, 2 * V, F)
+    assert np.allclose(report.area, [0.0, 6 / 15 - 1])
+    assert np.allclose(report.volume, [(15 / 6) ** 1.5 / 4.5 - 1, 1 / 4.5 - 1])
+    assert report.area_stats["max_abs"] == pytest.approx(1 - 6 / 15)
 
 
 def test_report_on_open_mesh_has_no_volume():

@@ -180,3 +180,12 @@ def test_quads_and_ngons_are_triangulated_for_the_solve():
     expected = ArapInterpolator(base, co.astype(np.float64), tris.reshape(-1, 3))(0.5)
     assert np.abs(half - expected).max() < 1e-5
     assert 2.4 < np.ptp(half[:, 2]) < 2.6  # half-way between heights 2 and 3
+
+
+def test_meshes_without_faces_are_refused_cleanly():
+    source = mesh_object("Dots", np.eye(3), np.zeros((0, 3), dtype=int))
+    target = mesh_object("Dots moved", 2 * np.eye(3), np.zeros((0, 3), dtype=int))
+    select_pair(source, target)
+    with pytest.raises(RuntimeError, match="has no faces"):
+        bpy.ops.estopmotion.interpolate()
+    assert source.data.shape_keys is None and len(bpy.data.actions) == 0
