@@ -18,10 +18,12 @@ import numpy as np
 import igl
 import scipy.sparse as sp
 from scipy.sparse import csgraph
+from scipy.sparse.linalg import splu
 
 from .elementwise import chunks, cross_rows
 from .errors import EStopError
 from .meshcheck import as_faces, as_vertices, bounding_box_diagonal
+from .ordering import nested_dissection_order
 
 # Relative size below which a triangle counts as degenerate (its normal and
 # affine map are numerically meaningless), measured against diagonal**2.
@@ -132,9 +134,10 @@ class ArapInterpolator:
         order = np.flatnonzero(referenced)
         first_of_component[component[order[::-1]]] = order[::-1]
         known = np.union1d(np.flatnonzero(~referenced), first_of_component[first_of_component >= 0])
-        self._known = known.astype(np.int64)
-        self._solver = igl.min_quad_with_fixed_data()
-        igl.min_quad_with_fixed_precompute(system, self._known, sp.csc_matrix((0, n)), True, self._solver)
+        self._solve_rows, self._lu = _factor_spd(system, np.setdiff1d(np.arange(n), known), W0, edges)
+        # Only the unknowns' rows of the right-hand side are ever needed, in the factor's order.
+        rows = self._solve_rows
+        self._GtM, self._L_W0, self._L_W1 = self._GtM[rows], self._L_W0[rows], self._L_W1[rows]
 
     def __call__(self, t):
         return self.many([t])[0]
@@ -144,22 +147,21 @@ class ArapInterpolator:
         ts = np.asarray(ts, dtype=np.float64).ravel()
         if ts.size == 0:
             return np.empty((0,) + self.source_vertices.shape)
-        if (ts.min() < 0.0 or ts.max() > 1.0):
+        if ts.min() < 0.0 or ts.max() > 1.0:
             raise EStopError(f"Interpolation times must lie in [0, 1], got {ts.min():g} to {ts.max():g}.")
         n = self._W0.shape[0]
         # Solve for the correction to the linear interpolation: its right-hand
         # side vanishes at t = 0 and t = 1, so the endpoints are exact.
-        # igl minimises 1/2 x'Ax + x'B, so B is minus the right-hand side.
-        B = np.empty((n, 3 * len(ts)), order="F")
+        rows = self._solve_rows  # the unknowns, in the factor's order
+        rhs = np.empty((len(rows), 3 * len(ts)), order="F")
         for i, t in enumerate(ts):
             gradients = self._interpolated_gradients(t)
-            B[:, 3 * i:3 * i + 3] = (1.0 - t) * self._L_W0 + t * self._L_W1 - self._GtM @ gradients
-        correction = igl.min_quad_with_fixed_solve(
-            self._solver, B, np.zeros((len(self._known), B.shape[1])), np.zeros((0, B.shape[1]))
-        )
+            rhs[:, 3 * i:3 * i + 3] = self._GtM @ gradients - (1.0 - t) * self._L_W0 - t * self._L_W1
+        solution = self._lu.solve(rhs) if len(rows) else rhs
         out = np.empty((len(ts),) + self.source_vertices.shape)
         for i, t in enumerate(ts):
-            delta = correction[:, 3 * i:3 * i + 3]
+            delta = np.zeros((n, 3))
+            delta[rows] = solution[:, 3 * i:3 * i + 3]
             shift = np.stack(
                 [np.bincount(self._component, weights=self._mass * delta[:, c], minlength=self._n_comp)
                  for c in range(3)], axis=1,
@@ -201,6 +203,25 @@ class ArapInterpolator:
         # Column c: the gradient of coordinate c on every face, in igl.grad's
         # row order (all faces' d/dx, then d/dy, then d/dz).
         return out.reshape(-1, 3)
+
+
+def _factor_spd(system, unknown, vertices, edges):
+    """Factors the positive definite ``system`` restricted to ``unknown``.
+
+    SuperLU with a nested-dissection ordering and diagonal pivots (the matrix
+    is SPD, so this is a Cholesky factorisation in LU form). Returns the rows
+    of ``system`` in the factor's order and the factor.
+    """
+    if len(unknown) == 0:
+        return unknown, None
+    position = np.full(system.shape[0], -1)
+    position[unknown] = np.arange(len(unknown))
+    inner = position[edges]
+    inner = inner[(inner >= 0).all(axis=1)]
+    rows = unknown[nested_dissection_order(vertices[unknown], inner)]
+    lu = splu(system.tocsr()[rows][:, rows].tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.0,
+              options={"SymmetricMode": True})
+    return rows, lu
 
 
 def _vertex_mass(V, F, n):

@@ -56,7 +56,7 @@ def core_timing(label, V0, V1, F, steps):
     ts = np.arange(1, steps + 1) / (steps + 1)
     factor, interpolator = best_of(3, lambda: ArapInterpolator(V0, V1, F))
     solve, _ = best_of(3, lambda: interpolator.many(ts))
-    print(f"{label:34s} V={len(V0):7,d} F={len(F):7,d}  factor {factor * 1e3:8.1f} ms   "
+    print(f"{label:30s} V={len(V0):7,d} F={len(F):7,d}  factor {factor * 1e3:8.1f} ms   "
           f"per step {solve / steps * 1e3:7.2f} ms   {steps} steps incl. factor {(factor + solve) * 1e3:8.1f} ms")
     return factor + solve
 
@@ -120,15 +120,37 @@ def main():
     print("Speed (best of 3)")
     small = tentacle_character(200.0, rings=56, segments=32)
     t_small = core_timing("3.5k faces, 10 in-betweens", *small, steps=10)
-    large = tentacle_character(200.0, rings=1000, segments=100)
-    t_large = core_timing("100k vertices, 24 in-betweens", *large, steps=24)
-    t_op, t_write = blender_timing(*large, steps=24)
-    print(f"{'bpy: shape-key writes (25 keys)':34s} {t_write * 1e3:8.1f} ms")
-    print(f"{'bpy: estopmotion.interpolate':34s} {t_op * 1e3:8.1f} ms  (24 in-betweens on 100k vertices: read, "
-          "solve, metrics, shape keys, keyframes)")
+    large = {"tentacle": tentacle_character(200.0, rings=1000, segments=100)}
+    if SHARED.exists():
+        large["cheburashka"] = subdivided_cheburashka(2)
+    for name, pair in large.items():
+        core_timing(f"{name}, 24 in-betweens", *pair, steps=24)
+    print()
+    print("In Blender (bpy), 24 in-betweens")
+    results = {}
+    for name, pair in large.items():
+        t_op, t_write = blender_timing(*pair, steps=24)
+        results[name] = t_op
+        print(f"{name:13s} V={len(pair[0]):7,d}  shape-key writes (25 keys) {t_write * 1e3:6.1f} ms   "
+              f"estopmotion.interpolate (read, solve, metrics, keys, keyframes) {t_op * 1e3:7.1f} ms")
     print(f"target: 10 steps of a 3.5k-face pair <= 0.1 s: {t_small:.3f} s -> {'met' if t_small <= 0.1 else 'MISSED'}")
-    print(f"target: 24 in-betweens of 100k vertices <= 3 s incl. shape-key writes: core + writes "
-          f"{t_large + t_write:.2f} s, whole operator {t_op:.2f} s -> {'met' if t_op <= 3.0 else 'MISSED'}")
+    for name, t_op in results.items():
+        print(f"target: 24 in-betweens of ~100k vertices <= 3 s incl. shape-key writes ({name}): "
+              f"{t_op:.2f} s -> {'met' if t_op <= 3.0 else 'MISSED'}")
+
+
+def subdivided_cheburashka(levels):
+    """rest -> poses-2/01, Loop-subdivided: a real character at ~100k vertices, same connectivity."""
+    import igl
+
+    poses = []
+    for name in ("cheburashka_rest.obj", "poses-2_cheburashka-01.obj"):
+        V, F = igl.read_triangle_mesh(str(SHARED / name))
+        for _ in range(levels):
+            V, F = igl.loop(V, F)
+        poses.append((V, F.astype(np.int64)))
+    assert np.array_equal(poses[0][1], poses[1][1])
+    return poses[0][0], poses[1][0], poses[0][1]
 
 
 if __name__ == "__main__":
