@@ -62,26 +62,49 @@ class ArapInterpolator:
         self.source_vertices = V0
         self.target_vertices = V1
         self.faces = F
-
         diagonal = max(bounding_box_diagonal(V0), bounding_box_diagonal(V1), np.finfo(float).tiny)
 
         # Vertices that coincide in both poses are one material point split by a
         # seam (UVs, sharp edges): solve them as one, or the pieces drift apart.
         _, keep, to_welded = igl.remove_duplicate_vertices(np.hstack([V0, V1]), 1e-9 * diagonal)
-        self._welded_is_identity = len(keep) == len(V0)
-        if self._welded_is_identity:
-            keep, to_welded = np.arange(len(V0)), np.arange(len(V0))
-        else:
-            # Number the welded vertices in their original order: it keeps memory locality.
-            order = np.argsort(keep)
-            rank = np.empty_like(order)
-            rank[order] = np.arange(len(order))
-            keep, to_welded = keep[order], rank[to_welded]
-        self._to_welded = to_welded
         Fw = to_welded[F]
         Fw = Fw[(Fw[:, 0] != Fw[:, 1]) & (Fw[:, 1] != Fw[:, 2]) & (Fw[:, 2] != Fw[:, 0])]
-        W0, W1 = V0[keep], V1[keep]
-        n = W0.shape[0]
+        n = len(keep)
+        edges = igl.edges(Fw) if len(Fw) else np.zeros((0, 2), dtype=np.int64)
+        adjacency = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+        n_comp, component = csgraph.connected_components(adjacency, directed=False)
+
+        # Translation: each connected component follows its linearly
+        # interpolated area-weighted centroid. One vertex per component is held
+        # only as a gauge during the solve; the centroid shift afterwards makes
+        # the result independent of which vertex that was. Vertices in no face
+        # have no shape to keep and move linearly.
+        referenced = np.zeros(n, dtype=bool)
+        referenced[Fw.ravel()] = True
+        gauge = np.full(n_comp, -1)
+        candidates = np.flatnonzero(referenced)[::-1]
+        gauge[component[candidates]] = candidates
+        known = np.union1d(np.flatnonzero(~referenced), gauge[gauge >= 0])
+        unknown = np.setdiff1d(np.arange(n), known)
+
+        # One internal numbering: the unknowns in nested-dissection order (the
+        # factor needs no further permutation, and neighbours sit close in
+        # memory), then the known vertices; faces sorted to follow.
+        position = np.full(n, -1)
+        position[unknown] = np.arange(len(unknown))
+        inner = position[edges]
+        inner = inner[(inner >= 0).all(axis=1)]
+        V0w, V1w = V0[keep], V1[keep]
+        order = np.concatenate([unknown[nested_dissection_order(V0w[unknown], inner)], known])
+        rank = np.empty(n, dtype=np.int64)
+        rank[order] = np.arange(n)
+        self._n_unknown = len(unknown)
+        self._to_internal = rank[to_welded]
+        Fw = rank[Fw]
+        Fw = Fw[np.argsort(Fw.min(axis=1), kind="stable")]
+        edges = rank[edges]
+        W0, W1 = V0w[order], V1w[order]
+        component = component[order]
         self._W0, self._W1 = W0, W1
 
         area0 = 0.5 * igl.doublearea(W0, Fw) if len(Fw) else np.zeros(0)
@@ -101,43 +124,28 @@ class ArapInterpolator:
         # Area-weighted Poisson system: L = G^T M G is the cotangent Laplacian.
         if len(Fs):
             G = igl.grad(W0, Fs)
-            GtM = (G.T @ sp.diags(np.tile(self._area, 3))).tocsr()
-            L = (GtM @ G).tocsc()
+            self._GtM = (G.T @ sp.diags(np.tile(self._area, 3))).tocsr()
+            L = (self._GtM @ G).tocsc()
         else:
-            GtM = sp.csr_matrix((n, 0))
+            self._GtM = sp.csr_matrix((n, 0))
             L = sp.csc_matrix((n, n))
-        self._GtM = GtM
         # L X_lin(t) = (1 - t) L W0 + t L W1: two products now instead of one per step.
         self._L_W0, self._L_W1 = L @ W0, L @ W1
-
-        edges = igl.edges(Fw) if len(Fw) else np.zeros((0, 2), dtype=np.int64)
         adjacency = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
         adjacency = (adjacency + adjacency.T).tocsr()
         uniform = sp.diags(np.asarray(adjacency.sum(axis=1)).ravel()) - adjacency
         scale = L.diagonal().mean() if len(Fs) else 1.0
-        system = (L + _REGULARISATION * scale * uniform).tocsc()
+        m = self._n_unknown
+        system = (L + _REGULARISATION * scale * uniform).tocsc()[:m, :m]
+        # SPD, already in a fill-reducing order: a Cholesky factorisation in LU form.
+        self._lu = splu(system, permc_spec="NATURAL", diag_pivot_thresh=0.0,
+                        options={"SymmetricMode": True}) if m else None
 
-        # Translation: each connected component follows its linearly
-        # interpolated area-weighted centroid. One vertex per component is held
-        # only as a gauge during the solve; the centroid shift afterwards makes
-        # the result independent of which vertex that was.
-        n_comp, component = csgraph.connected_components(adjacency, directed=False)
-        referenced = np.zeros(n, dtype=bool)
-        referenced[Fw.ravel()] = True
         mass = _vertex_mass(W0, Fw, n) + _vertex_mass(W1, Fw, n)
         comp_mass = np.bincount(component, weights=mass, minlength=n_comp)
-        mass = np.where(comp_mass[component] > 0, mass, 1.0)  # all-degenerate parts: plain mean
+        self._mass = np.where(comp_mass[component] > 0, mass, 1.0)  # all-degenerate parts: plain mean
         self._component, self._n_comp = component, n_comp
-        self._mass, self._comp_mass = mass, np.bincount(component, weights=mass, minlength=n_comp)
-
-        first_of_component = np.full(n_comp, -1)
-        order = np.flatnonzero(referenced)
-        first_of_component[component[order[::-1]]] = order[::-1]
-        known = np.union1d(np.flatnonzero(~referenced), first_of_component[first_of_component >= 0])
-        self._solve_rows, self._lu = _factor_spd(system, np.setdiff1d(np.arange(n), known), W0, edges)
-        # Only the unknowns' rows of the right-hand side are ever needed, in the factor's order.
-        rows = self._solve_rows
-        self._GtM, self._L_W0, self._L_W1 = self._GtM[rows], self._L_W0[rows], self._L_W1[rows]
+        self._comp_mass = np.bincount(component, weights=self._mass, minlength=n_comp)
 
     def __call__(self, t):
         return self.many([t])[0]
@@ -149,30 +157,29 @@ class ArapInterpolator:
             return np.empty((0,) + self.source_vertices.shape)
         if ts.min() < 0.0 or ts.max() > 1.0:
             raise EStopError(f"Interpolation times must lie in [0, 1], got {ts.min():g} to {ts.max():g}.")
-        n = self._W0.shape[0]
+        n, m = len(self._W0), self._n_unknown
         # Solve for the correction to the linear interpolation: its right-hand
         # side vanishes at t = 0 and t = 1, so the endpoints are exact.
-        rows = self._solve_rows  # the unknowns, in the factor's order
-        rhs = np.empty((len(rows), 3 * len(ts)), order="F")
+        rhs = np.empty((m, 3 * len(ts)), order="F")
         for i, t in enumerate(ts):
-            gradients = self._interpolated_gradients(t)
-            rhs[:, 3 * i:3 * i + 3] = self._GtM @ gradients - (1.0 - t) * self._L_W0 - t * self._L_W1
-        solution = self._lu.solve(rhs) if len(rows) else rhs
+            full = self._GtM @ self._interpolated_gradients(t)
+            full -= (1.0 - t) * self._L_W0
+            full -= t * self._L_W1
+            rhs[:, 3 * i:3 * i + 3] = full[:m]
+        solution = self._lu.solve(rhs) if m else rhs
         out = np.empty((len(ts),) + self.source_vertices.shape)
+        X = np.empty((n, 3))
         for i, t in enumerate(ts):
-            delta = np.zeros((n, 3))
-            delta[rows] = solution[:, 3 * i:3 * i + 3]
+            X[:m] = solution[:, 3 * i:3 * i + 3]
+            X[m:] = 0.0
             shift = np.stack(
-                [np.bincount(self._component, weights=self._mass * delta[:, c], minlength=self._n_comp)
+                [np.bincount(self._component, weights=self._mass * X[:, c], minlength=self._n_comp)
                  for c in range(3)], axis=1,
             ) / self._comp_mass[:, None]
-            X = out[i] if self._welded_is_identity else np.empty_like(self._W0)
-            np.multiply(self._W0, 1.0 - t, out=X)
-            X += t * self._W1
-            X += delta
             X -= shift[self._component]
-            if not self._welded_is_identity:
-                out[i] = X[self._to_welded]
+            X += (1.0 - t) * self._W0
+            X += t * self._W1
+            out[i] = X[self._to_internal]
         return out
 
     def _interpolated_gradients(self, t):
@@ -203,25 +210,6 @@ class ArapInterpolator:
         # Column c: the gradient of coordinate c on every face, in igl.grad's
         # row order (all faces' d/dx, then d/dy, then d/dz).
         return out.reshape(-1, 3)
-
-
-def _factor_spd(system, unknown, vertices, edges):
-    """Factors the positive definite ``system`` restricted to ``unknown``.
-
-    SuperLU with a nested-dissection ordering and diagonal pivots (the matrix
-    is SPD, so this is a Cholesky factorisation in LU form). Returns the rows
-    of ``system`` in the factor's order and the factor.
-    """
-    if len(unknown) == 0:
-        return unknown, None
-    position = np.full(system.shape[0], -1)
-    position[unknown] = np.arange(len(unknown))
-    inner = position[edges]
-    inner = inner[(inner >= 0).all(axis=1)]
-    rows = unknown[nested_dissection_order(vertices[unknown], inner)]
-    lu = splu(system.tocsr()[rows][:, rows].tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.0,
-              options={"SymmetricMode": True})
-    return rows, lu
 
 
 def _vertex_mass(V, F, n):
