@@ -119,7 +119,7 @@ class ArapInterpolator:
             self._axis = np.ascontiguousarray(
                 np.where(self._angle[:, None] > 0, self.rotation_vectors / self._angle[:, None], 0.0).T
             )
-        self._stretch_columns = np.ascontiguousarray(stretch.transpose(2, 1, 0))  # [d, coordinate, face]
+        self._stretch_columns = stretch  # [column d, coordinate, face]
 
         # Area-weighted Poisson system: L = G^T M G is the cotangent Laplacian.
         if len(Fs):
@@ -220,77 +220,88 @@ def _vertex_mass(V, F, n):
     return np.bincount(F.ravel(), weights=np.repeat(area / 3.0, 3), minlength=n)
 
 
-def _edges_and_normals(V, F, fallback_normals=None):
-    e1 = V[F[:, 1]] - V[F[:, 0]]
-    e2 = V[F[:, 2]] - V[F[:, 0]]
-    normal = np.cross(e1, e2)
-    length = np.linalg.norm(normal, axis=1, keepdims=True)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        unit = normal / length
-    if fallback_normals is not None:
-        bad = ~np.isfinite(unit).all(axis=1)
-        unit[bad] = fallback_normals[bad]
-    return e1, e2, unit, length[:, 0]
-
-
 def _face_rotations_and_stretches(V0, V1, F):
-    """Polar decomposition A = R S (det R = +1) of each face's source-to-target map."""
-    if len(F) == 0:
-        return np.zeros((0, 3)), np.zeros((0, 3, 3))
-    e1, e2, n, double_area = _edges_and_normals(V0, F)
-    # A collapsed target triangle has no normal of its own; borrowing the
-    # source's keeps its map finite (it is flattened in-plane either way).
-    f1, f2, m, _ = _edges_and_normals(V1, F, fallback_normals=n)
-    # A [e1 e2 n] = [f1 f2 m]. With n the unit normal, the inverse of
-    # [e1 e2 n] has rows (e2 x n, n x e1) / |e1 x e2| and n: no 3x3 solves.
-    r1 = np.cross(e2, n) / double_area[:, None]
-    r2 = np.cross(n, e1) / double_area[:, None]
-    A = f1[:, :, None] * r1[:, None, :] + f2[:, :, None] * r2[:, None, :] + m[:, :, None] * n[:, None, :]
-    R, S = polar_decomposition(A)
+    """Polar decomposition A = R S (det R = +1) of each face's source-to-target map, in closed form.
+
+    A maps the source triangle and its unit normal n onto the target triangle and
+    its unit normal m. In orthonormal frames U = [u1 u2 n] and W = [w1 w2 m] of
+    the two triangles, A = W blockdiag(B, 1) U^T with B the 2x2 map between the
+    triangles' plane coordinates, so the polar decomposition of A is that of B:
+    a rotation by atan2(b21 - b12, b11 + b22) (the closest rotation, also for a
+    flipped triangle) and the symmetric rest. Returns rotation vectors and the
+    stretches S as [column, coordinate, face] arrays.
+    """
+    count = len(F)
+    if count == 0:
+        return np.zeros((0, 3)), np.zeros((3, 3, 0))
+    R = np.empty((count, 3, 3))
+    S = np.empty((3, 3, count))
+    for part in chunks(count):
+        e1, e2 = _edges(V0, F[part])
+        f1, f2 = _edges(V1, F[part])
+        n = cross_rows(e1, e2)
+        double_area = np.sqrt((n * n).sum(axis=0))
+        n = n / double_area
+        m = cross_rows(f1, f2)
+        length = np.sqrt((m * m).sum(axis=0))
+        # A collapsed target triangle has no normal of its own: take the source's,
+        # made perpendicular to the segment the target collapsed to.
+        collapsed = ~(length > 1e-300)
+        m = np.where(collapsed, n, m / np.where(collapsed, 1.0, length))
+        if collapsed.any():
+            longer = np.where((f1 * f1).sum(axis=0) >= (f2 * f2).sum(axis=0), f1, f2)[:, collapsed]
+            seg_length = np.sqrt((longer * longer).sum(axis=0))
+            segment = seg_length > 0
+            cols = np.flatnonzero(collapsed)[segment]
+            direction = longer[:, segment] / seg_length[segment]
+            m[:, cols] = _unit_in_plane(direction, [n[:, cols]])
+        e1_length = np.sqrt((e1 * e1).sum(axis=0))
+        u1 = e1 / e1_length
+        u2 = cross_rows(n, u1)
+        w1 = _unit_in_plane(m, [f1, f2, u1, u2])
+        w2 = cross_rows(m, w1)
+        # Plane coordinates: source corners (0,0), (|e1|, 0), (x, y); B maps them onto the target's.
+        x, y = (e2 * u1).sum(axis=0), double_area / e1_length
+        p1, q1 = (f1 * w1).sum(axis=0), (f1 * w2).sum(axis=0)
+        p2, q2 = (f2 * w1).sum(axis=0), (f2 * w2).sum(axis=0)
+        b11, b21 = p1 / e1_length, q1 / e1_length
+        b12, b22 = (p2 - b11 * x) / y, (q2 - b21 * x) / y
+        phi = np.arctan2(b21 - b12, b11 + b22)
+        c, s = np.cos(phi), np.sin(phi)
+        # S2 = R2^T B, symmetrised (it is symmetric up to rounding).
+        s11, s22 = c * b11 + s * b21, c * b22 - s * b12
+        s12 = 0.5 * ((c * b12 + s * b22) + (c * b21 - s * b11))
+        # R = (R u1) u1^T + (R u2) u2^T + m n^T with R u1 = c w1 + s w2, R u2 = c w2 - s w1.
+        r1, r2 = c * w1 + s * w2, c * w2 - s * w1
+        R[part] = (r1[:, None, :] * u1[None, :, :] + r2[:, None, :] * u2[None, :, :]
+                   + m[:, None, :] * n[None, :, :]).transpose(2, 0, 1)
+        for d in range(3):  # column d of S = U blockdiag(S2, 1) U^T
+            S[d, :, part] = u1 * (s11 * u1[d] + s12 * u2[d]) + u2 * (s12 * u1[d] + s22 * u2[d]) + n * n[d]
     return rotation_vectors(R), S
 
 
-def polar_decomposition(A, iterations=30):
-    """A = R S with det R = +1 and S symmetric, for a stack of 3x3 matrices.
+def _edges(V, F):
+    """Component-major (3, m) edge vectors v1 - v0 and v2 - v0 of the faces."""
+    a = V[F[:, 0]].T
+    return V[F[:, 1]].T - a, V[F[:, 2]].T - a
 
-    Scaled Newton iteration (Higham 1986), X <- (g X + X^-T / g) / 2, on
-    component-major arrays (each column of every matrix is a (3, n) array), so
-    every step is a flat numpy operation: several times faster than a stack of
-    SVDs. Matrices it does not suit (reflections, near-singular maps, any that
-    have not converged) go through the SVD with the sign fix.
-    """
-    A = np.asarray(A, dtype=np.float64)
-    scale = np.sqrt((A * A).sum(axis=(1, 2)))
-    newton = np.linalg.det(A) > 1e-6 * scale**3
-    X = np.ascontiguousarray((A[newton] / scale[newton, None, None]).transpose(2, 1, 0))  # [column, row, matrix]
-    converged = np.zeros(X.shape[2], dtype=bool)
-    for part in chunks(X.shape[2]):
-        cols = list(X[:, :, part])
-        for _ in range(iterations):
-            c0, c1, c2 = cols
-            cof = [cross_rows(c1, c2), cross_rows(c2, c0), cross_rows(c0, c1)]  # columns of det * X^-T
-            det = (c0 * cof[0]).sum(axis=0)
-            inv_norm2 = sum((c * c).sum(axis=0) for c in cof) / det**2
-            gamma = np.sqrt(np.sqrt(inv_norm2 / sum((c * c).sum(axis=0) for c in cols)))
-            new = [0.5 * (gamma * c + k / (gamma * det)) for c, k in zip(cols, cof)]
-            change = np.max([np.abs(n - c).max(axis=0) for n, c in zip(new, cols)], axis=0)
-            cols = new
-            if change.max() < 1e-13:
-                break
-        X[:, :, part] = cols
-        converged[part] = change < 1e-13
-    cols = list(X)
-    R = np.empty_like(A)
-    R[newton] = np.stack(cols, axis=2).transpose(1, 0, 2)
-    svd = np.flatnonzero(~newton)
-    svd = np.union1d(svd, np.flatnonzero(newton)[~converged])
-    if len(svd):
-        U, _, Vt = np.linalg.svd(A[svd])
-        flip = np.linalg.det(U) * np.linalg.det(Vt) < 0
-        U[flip, :, 2] *= -1.0
-        R[svd] = U @ Vt
-    S = np.einsum("fji,fjk->fik", R, A)
-    return R, 0.5 * (S + S.transpose(0, 2, 1))
+
+def _unit_in_plane(normal, candidates):
+    """Per column, the first candidate with a usable part perpendicular to ``normal``, normalised."""
+    out = np.zeros_like(normal)
+    found = np.zeros(normal.shape[1], dtype=bool)
+    for v in candidates:
+        v = v - normal * (v * normal).sum(axis=0)
+        length = np.sqrt((v * v).sum(axis=0))
+        use = ~found & (length > 1e-12 * max(length.max(initial=0.0), 1e-300))
+        out[:, use] = v[:, use] / length[use]
+        found |= use
+    if not found.all():  # nothing usable: any unit vector perpendicular to the normal
+        rest = ~found
+        helper = np.where(np.abs(normal[0, rest]) < 0.9, [[1.0], [0.0], [0.0]], [[0.0], [1.0], [0.0]])
+        v = cross_rows(normal[:, rest], helper)
+        out[:, rest] = v / np.sqrt((v * v).sum(axis=0))
+    return out
 
 
 def rotation_vectors(R):
@@ -336,10 +347,13 @@ def rotation_matrices(rotation_vectors):
 def _consistent_branches(rotation_vectors, faces):
     """Chooses each face's angle branch (angle + 2*pi*k about its axis) to agree with its neighbours.
 
-    Breadth-first over the face graph of each connected part, starting from its
-    least-rotated region: a face takes the branch nearest to the face it was
-    reached from, which already has its final value. Whole layers of the search
-    are processed at once, so this is a few hundred numpy steps, not a loop per face.
+    Quality-guided, as in phase unwrapping: the branch is carried along a
+    minimum spanning tree of the face graph whose edge weights are the
+    neighbours' relative rotation, so it never passes through a noisy region
+    (faces near a half turn, whose axes flip) when a smoother way round exists.
+    The tree is walked from each connected part's least-rotated region; a face
+    takes the branch nearest to its parent's, which is already final. Whole
+    layers of the walk are processed at once: a few hundred numpy steps.
     """
     r = rotation_vectors.copy()
     m = len(r)
@@ -348,18 +362,23 @@ def _consistent_branches(rotation_vectors, faces):
     angle = np.linalg.norm(r, axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
         axis = np.where(angle[:, None] > 1e-12, r / angle[:, None], 0.0)
-    adjacency = igl.facet_adjacency_matrix(faces).astype(np.float64).tocsr()
-    adjacency.data[:] = 1.0
-    n_parts, part = csgraph.connected_components(adjacency, directed=False)
+    adjacency = sp.triu(igl.facet_adjacency_matrix(faces), k=1).tocoo()
+    i, j = adjacency.row, adjacency.col
+    quaternion = np.concatenate([np.cos(angle / 2)[:, None], np.sin(angle / 2)[:, None] * axis], axis=1)
+    # 1 - |q_i . q_j| grows with the angle of R_i^T R_j; the offset keeps every edge in the graph.
+    relative = 1.0 - np.abs(np.einsum("ij,ij->i", quaternion[i], quaternion[j])) + 1e-9
+    tree = csgraph.minimum_spanning_tree(sp.coo_matrix((relative, (i, j)), shape=(m, m)).tocsr())
+    tree = (tree + tree.T).tocsr()
+    n_parts, part = csgraph.connected_components(tree, directed=False)
     # Seed at the least-rotated region, not at one noisy face: smooth the angle once.
-    degree = np.asarray(adjacency.sum(axis=1)).ravel()
-    smoothed = (adjacency @ angle + angle) / (degree + 1.0)
+    ones = sp.coo_matrix((np.ones(2 * len(i)), (np.r_[i, j], np.r_[j, i])), shape=(m, m)).tocsr()
+    smoothed = (ones @ angle + angle) / (np.asarray(ones.sum(axis=1)).ravel() + 1.0)
     seeds = np.empty(n_parts, dtype=np.int64)
     by_angle = np.argsort(smoothed)[::-1]
     seeds[part[by_angle]] = by_angle  # the last write per part is its least-rotated face
-    # One search from a virtual root (index m) joined to every seed.
+    # One walk from a virtual root (index m) joined to every seed.
     root_row = sp.csr_matrix((np.ones(n_parts), (np.zeros(n_parts, dtype=np.int64), seeds)), shape=(1, m))
-    graph = sp.bmat([[adjacency, sp.csr_matrix((m, 1))], [root_row, sp.csr_matrix((1, 1))]], format="csr")
+    graph = sp.bmat([[tree, sp.csr_matrix((m, 1))], [root_row, sp.csr_matrix((1, 1))]], format="csr")
     visit, predecessor = csgraph.breadth_first_order(graph, m, directed=True, return_predecessors=True)
     visit = visit[1:]
     parent = predecessor[visit]

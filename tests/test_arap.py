@@ -160,20 +160,27 @@ def test_rotation_vectors_round_trip_including_half_turns():
     assert np.allclose(rotation_matrices(rotation_vectors(R)), R, atol=1e-9)
 
 
-def test_polar_decomposition_matches_svd_including_reflections():
-    from core.arap import polar_decomposition
+def test_face_maps_split_into_rotation_and_symmetric_stretch():
+    from core.arap import _face_rotations_and_stretches
     rng = np.random.default_rng(2)
-    A = rng.normal(size=(2000, 3, 3))
-    A[:5] = np.diag([1.0, 1.0, 1e-12])  # nearly singular
-    A[5] = -np.eye(3)  # a reflection
-    R, S = polar_decomposition(A)
-    assert np.allclose(np.linalg.det(R), 1.0)
-    assert np.allclose(R @ S, A, atol=1e-9)
-    assert np.allclose(R.transpose(0, 2, 1) @ R, np.eye(3), atol=1e-9)
-    # where det A > 0, R is the closest rotation: the SVD's U V^T
-    U, _, Vt = np.linalg.svd(A)
-    positive = np.linalg.det(A) > 0
-    assert np.allclose(R[positive], (U @ Vt)[positive], atol=1e-8)
+    V0, V1, F = tentacle_character(150.0, rings=20, segments=10)
+    V1 = V1 + rng.normal(scale=0.05, size=V1.shape)
+    V1[F[3]] = V1[F[3, [0, 2, 1]]]  # one flipped triangle
+    r, S = _face_rotations_and_stretches(V0, V1, F)
+    R = rotation_matrices(r)
+    S = S.transpose(2, 1, 0)  # [face, row, column]
+    assert np.allclose(np.linalg.det(R), 1.0) and np.allclose(S, S.transpose(0, 2, 1))
+    # R S maps each source triangle's edges and unit normal onto the target's
+    def frame(V):
+        e1, e2 = V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]
+        n = np.cross(e1, e2)
+        return np.stack([e1, e2, n / np.linalg.norm(n, axis=1, keepdims=True)], axis=2)
+    assert np.allclose(R @ S @ frame(V0), frame(V1), atol=1e-9)
+    # where the triangle keeps its orientation R is the closest rotation (the SVD's)
+    A = frame(V1) @ np.linalg.inv(frame(V0))
+    U, _, Wt = np.linalg.svd(A)
+    keep = np.linalg.det(A) > 0
+    assert np.allclose(R[keep], (U @ Wt)[keep], atol=1e-8)
 
 
 @pytest.mark.parametrize("seed", range(12))
@@ -193,3 +200,16 @@ def test_fuzz_random_meshes_never_give_nan(seed):
     assert np.isfinite(frames).all()
     d = max(diagonal(V0), diagonal(V1))
     assert np.abs(frames[0] - V0).max() <= 1e-9 * d and np.abs(frames[-1] - V1).max() <= 1e-9 * d
+
+
+def test_result_does_not_depend_on_face_order_near_half_turns(cheburashka):
+    """poses-2/01 has faces rotated by almost 180 degrees, where a rotation's axis
+    flips between neighbours: the branch choice must not depend on how the
+    faces happen to be listed."""
+    V0, F = cheburashka("rest")
+    V1, _ = cheburashka("poses-2_cheburashka-01")
+    order = np.random.default_rng(5).permutation(len(F))
+    a = ArapInterpolator(V0, V1, F)(0.5)
+    b = ArapInterpolator(V0, V1, F[order])(0.5)
+    assert np.abs(a - b).max() <= 1e-9 * diagonal(V0)
+    assert np.degrees(np.linalg.norm(ArapInterpolator(V0, V1, F).rotation_vectors, axis=1).max()) < 270
