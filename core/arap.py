@@ -112,13 +112,11 @@ class ArapInterpolator:
         Fs = Fw[solid]
         self._area = area0[solid]
 
-        rotation_vectors, stretch = _face_rotations_and_stretches(W0, W1, Fs)
-        self.rotation_vectors = _consistent_branches(rotation_vectors, Fs)
-        self._angle = np.linalg.norm(self.rotation_vectors, axis=1)
+        principal, stretch = _face_rotations_and_stretches(W0, W1, Fs)
+        rotation = _consistent_branches(principal, Fs)
+        self._angle = np.linalg.norm(rotation, axis=1)
         with np.errstate(invalid="ignore", divide="ignore"):
-            self._axis = np.ascontiguousarray(
-                np.where(self._angle[:, None] > 0, self.rotation_vectors / self._angle[:, None], 0.0).T
-            )
+            self._axis = np.ascontiguousarray(np.where(self._angle[:, None] > 0, rotation / self._angle[:, None], 0.0).T)
         self._stretch_columns = stretch  # [column d, coordinate, face]
 
         # Area-weighted Poisson system: L = G^T M G is the cotangent Laplacian.

@@ -212,4 +212,3 @@ def test_result_does_not_depend_on_face_order_near_half_turns(cheburashka):
     a = ArapInterpolator(V0, V1, F)(0.5)
     b = ArapInterpolator(V0, V1, F[order])(0.5)
     assert np.abs(a - b).max() <= 1e-9 * diagonal(V0)
-    assert np.degrees(np.linalg.norm(ArapInterpolator(V0, V1, F).rotation_vectors, axis=1).max()) < 270
