@@ -1,0 +1,42 @@
+"""The registration cases of issue 3, shared by the tests and scripts/bench_nricp.py:
+cheburashka rest -> a pose whose target is re-meshed (pymeshlab isotropic remeshing,
+so connectivity differs), 12 landmarks by farthest-point sampling on the source,
+each mapped to the target vertex nearest the ground-truth point."""
+
+import igl
+import numpy as np
+
+
+def farthest_points(V, count):
+    chosen = [0]
+    distance = np.linalg.norm(V - V[0], axis=1)
+    for _ in range(count - 1):
+        chosen.append(int(np.argmax(distance)))
+        distance = np.minimum(distance, np.linalg.norm(V - V[chosen[-1]], axis=1))
+    return np.array(chosen)
+
+
+def remeshed(V, F, edge_percent=1.0):
+    import pymeshlab
+
+    meshes = pymeshlab.MeshSet()
+    meshes.add_mesh(pymeshlab.Mesh(V, F))
+    meshes.meshing_isotropic_explicit_remeshing(iterations=3, targetlen=pymeshlab.PercentageValue(edge_percent))
+    mesh = meshes.current_mesh()
+    return mesh.vertex_matrix().astype(np.float64), mesh.face_matrix().astype(np.int64)
+
+
+def registration_case(folder, pose, landmark_count=12):
+    """(source V, source F, target V, target F, landmarks, ground truth V)."""
+    Vs, Fs = igl.read_triangle_mesh(str(folder / "cheburashka_rest.obj"))
+    Vg, _ = igl.read_triangle_mesh(str(folder / f"{pose}.obj"))
+    Fs = Fs.astype(np.int64)
+    Vt, Ft = remeshed(Vg, Fs)
+    source = farthest_points(Vs, landmark_count)
+    target = np.array([np.argmin(np.linalg.norm(Vt - Vg[i], axis=1)) for i in source])
+    return Vs, Fs, Vt, Ft, list(zip(source, target)), Vg
+
+
+def ground_truth_rmse(V, truth, rest):
+    """Correspondence error as a fraction of the rest pose's bounding-box diagonal (1.274 here)."""
+    return float(np.sqrt(((V - truth) ** 2).sum(axis=1).mean()) / igl.bounding_box_diagonal(rest))

@@ -1,0 +1,80 @@
+import numpy as np
+import pytest
+
+from conftest import require_shared
+from core.errors import EStopError
+from core.nricp import NricpOptions, pick_vertex, register_nricp
+from core.procedural import tentacle_character
+from registration_cases import ground_truth_rmse, registration_case
+
+
+@pytest.fixture(scope="module")
+def folder():
+    return require_shared("cheburashka")
+
+
+@pytest.mark.parametrize("pose, bound", [("poses-2_cheburashka-05", 0.009), ("poses-2_cheburashka-01", 0.022)])
+def test_registration_onto_a_remeshed_pose_finds_the_true_correspondence(folder, pose, bound):
+    """Ground truth: vertex i of the registered source against vertex i of the true pose.
+
+    Measured: 0.63 % and 1.96 % of the diagonal (the second pose turns the head,
+    where the landmarks leave the twist to the regulariser). Lying on the surface
+    is not enough: the mean distance is ~0 while the correspondence error is not.
+    """
+    Vs, Fs, Vt, Ft, landmarks, truth = registration_case(folder, pose)
+    result = register_nricp(Vs, Fs, Vt, Ft, landmarks)
+    assert ground_truth_rmse(result.vertices, truth, Vs) <= bound
+    assert np.isfinite(result.vertices).all()
+    assert result.distances.max() < 1e-9  # projected onto the scan
+    assert [step.stiffness for step in result.history] == list(NricpOptions().stiffness)
+    # far better than the landmark-driven similarity alone
+    scale, R, t = result.similarity
+    assert ground_truth_rmse(scale * Vs @ R.T + t, truth, Vs) > 2 * ground_truth_rmse(result.vertices, truth, Vs)
+
+
+def test_similar_poses_align_without_landmarks(folder):
+    """Fewer than 3 landmarks: centroids, principal axes and rigid ICP find the pose
+    (here turned upside down, scaled and moved), then the non-rigid fit follows."""
+    Vs, Fs, Vt, Ft, _, truth = registration_case(folder, "poses-2_cheburashka-05")
+    R = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
+    moved = lambda V: 1.5 * V @ R.T + [3.0, 0.0, -2.0]
+    result = register_nricp(Vs, Fs, moved(Vt), Ft, landmarks=())
+    assert ground_truth_rmse(result.vertices, moved(truth), 1.5 * Vs) <= 0.02
+    assert result.similarity[0] == pytest.approx(1.5, rel=0.05)
+
+
+def test_unalignable_meshes_without_landmarks_say_what_to_add():
+    import igl
+    V0, _, F = tentacle_character(0.0, rings=30, segments=12)
+    ball, ball_faces = igl.icosahedron()
+    ball, ball_faces = igl.loop(ball, ball_faces)
+    with pytest.raises(EStopError, match="add at least 3 landmark pairs"):
+        register_nricp(V0, F, ball + [10.0, 0.0, 0.0], ball_faces, landmarks=[(0, 0)])
+
+
+def test_bad_landmarks_and_meshes():
+    V0, V1, F = tentacle_character(90.0, rings=20, segments=10)
+    with pytest.raises(EStopError, match="Landmark 2 .* out of range"):
+        register_nricp(V0, F, V1, F, landmarks=[(0, 0), (5, 10_000)])
+    with pytest.raises(EStopError, match="no vertices"):
+        register_nricp(np.zeros((0, 3)), F, V1, F)
+    with pytest.raises(EStopError, match="no faces"):
+        register_nricp(V0, np.zeros((0, 3), dtype=int), V1, F)
+
+
+def test_holes_loose_vertices_and_a_landmark_on_one_never_give_nan():
+    V0, V1, F = tentacle_character(60.0, rings=24, segments=12)
+    Vs = np.vstack([V0, [[5.0, 5.0, 5.0]]])  # a loose vertex
+    holed = F[20:]  # the target has a hole
+    landmarks = [(int(i), int(i)) for i in (0, 100, 200, len(V0) - 1)] + [(len(V0), 3)]
+    result = register_nricp(Vs, F, V1, holed, landmarks)
+    assert np.isfinite(result.vertices).all()
+    assert any("holes" in w for w in result.warnings) and any("loose" in w for w in result.warnings)
+
+
+def test_pick_vertex_returns_the_nearest_corner_of_the_hit_face():
+    V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]])
+    F = np.array([[0, 1, 2], [1, 3, 2]])
+    vertex, face, point = pick_vertex([0.9, 0.8, 1.0], [0, 0, -1], V, F)
+    assert (vertex, face) == (3, 1) and np.allclose(point, [0.9, 0.8, 0.0])
+    assert pick_vertex([5.0, 5.0, 1.0], [0, 0, -1], V, F) is None
