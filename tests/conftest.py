@@ -9,20 +9,11 @@ import sys
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-SHARED = ROOT.parent / "shared" / "data"
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+for path in (ROOT, ROOT / "tests"):
+    if str(path) not in sys.path:
+        sys.path.insert(0, str(path))
 
-
-def require_shared(*parts):
-    """Path into ../shared/data; skips when absent, fails when ESTOP_REQUIRE_SHARED=1 (CI)."""
-    path = SHARED.joinpath(*parts)
-    if not path.exists():
-        message = f"shared test data missing: {path}"
-        if os.environ.get("ESTOP_REQUIRE_SHARED") == "1":
-            pytest.fail(message)
-        pytest.skip(message)
-    return path
+from shared_data import require_shared  # noqa: E402
 
 
 @pytest.fixture(scope="session")

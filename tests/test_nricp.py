@@ -1,11 +1,11 @@
 import numpy as np
 import pytest
 
-from conftest import require_shared
 from core.errors import EStopError
 from core.nricp import NricpOptions, pick_vertex, register_nricp
 from core.procedural import tentacle_character
 from registration_cases import ground_truth_rmse, registration_case
+from shared_data import require_shared
 
 
 @pytest.fixture(scope="module")
