@@ -62,12 +62,15 @@ class NricpResult:
     warnings: list = field(default_factory=list)  # things the artist should know (holes, loose vertices...)
 
 
-def register_nricp(source_vertices, source_faces, target_vertices, target_faces, landmarks=(), options=None):
+def register_nricp(source_vertices, source_faces, target_vertices, target_faces, landmarks=(), options=None,
+                   progress=None):
     """Deforms the source mesh onto the target and returns an ``NricpResult``.
 
     ``landmarks``: ``(source_vertex_index, target_vertex_index)`` pairs. With 3 or
     more the initial alignment is their Procrustes fit; with fewer, centroids,
     principal axes and rigid ICP, which only works for similar-looking poses.
+    ``progress(fraction, message)`` is called as the work goes on; when it
+    returns False the registration stops with an EStopError.
     """
     opts = options or NricpOptions()
     Vs = as_vertices(source_vertices, "source")
@@ -90,7 +93,10 @@ def register_nricp(source_vertices, source_faces, target_vertices, target_faces,
 
     mass = regulariser.mass
     history = []
-    for stiffness in opts.stiffness:
+    report = progress or (lambda fraction, message: True)
+    for step, stiffness in enumerate(opts.stiffness):
+        if report(step / (len(opts.stiffness) + 1), f"Registering: stiffness {stiffness:g}") is False:
+            raise EStopError("Registration cancelled.")
         start = time.perf_counter()
         with_landmarks = len(active) and stiffness >= opts.landmark_until
         for iteration in range(1, opts.iterations + 1):

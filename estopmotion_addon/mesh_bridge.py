@@ -25,6 +25,17 @@ def vertex_array(obj, role="mesh", space_of=None):
     return V
 
 
+def shape_key_array(obj, name):
+    """Positions (N, 3) float64 of the shape key ``name`` of ``obj``."""
+    key = obj.data.shape_keys
+    block = key.key_blocks.get(name) if key else None
+    if block is None:
+        raise EStopError(f"'{obj.name}' has no shape key '{name}': register it first, or pick another key.")
+    co = np.empty(len(block.points) * 3, dtype=np.float32)
+    block.points.foreach_get("co", co)
+    return co.reshape(-1, 3).astype(np.float64)
+
+
 def triangle_array(obj, role="mesh"):
     """Triangles (M, 3) int64 of the mesh's faces (from loop_triangles)."""
     mesh = _mesh_of(obj, role)
@@ -82,3 +93,15 @@ def remove_shape_keys(obj, should_remove):
     for name in names:
         obj.shape_key_remove(key.key_blocks[name])
     return names
+
+
+def write_point_colours(obj, name, rgba):
+    """A per-vertex colour attribute (float RGBA), replaced if it exists; made the active colour."""
+    mesh = obj.data
+    existing = mesh.color_attributes.get(name)
+    if existing is not None:
+        mesh.color_attributes.remove(existing)
+    attribute = mesh.color_attributes.new(name, 'FLOAT_COLOR', 'POINT')
+    attribute.data.foreach_set("color", np.ascontiguousarray(rgba, dtype=np.float32).ravel())
+    mesh.color_attributes.active_color = attribute
+    return attribute

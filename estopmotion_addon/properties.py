@@ -5,6 +5,14 @@ def _is_mesh(_self, obj):
     return obj.type == 'MESH'
 
 
+class EStopLandmark(bpy.types.PropertyGroup):
+    """One pair of matching vertices: a vertex of the source key pose and one of the target."""
+
+    # ``name`` comes with PropertyGroup and is what the list shows and renames.
+    source_index: bpy.props.IntProperty(name="Source Vertex", min=0)
+    target_index: bpy.props.IntProperty(name="Target Vertex", min=0)
+
+
 class EStopSceneState(bpy.types.PropertyGroup):
     """The extension's per-scene settings (what the sidebar edits) and last results."""
 
@@ -30,7 +38,12 @@ class EStopSceneState(bpy.types.PropertyGroup):
         name="Frames per Pose", default=1, min=1, max=100,
         description="1: on ones, 2: on twos, and so on",
     )
-    # Last run, shown in the panel.
+    landmarks: bpy.props.CollectionProperty(type=EStopLandmark)
+    landmark_index: bpy.props.IntProperty(name="Active Landmark")
+    # Last runs, shown in the panels.
+    last_registration: bpy.props.StringProperty(description="Source and target of the last registration")
+    last_registration_rmse: bpy.props.FloatProperty(description="RMS distance to the target, scene units")
+    last_registration_hausdorff: bpy.props.FloatProperty(description="Two-sided Hausdorff distance, scene units")
     last_source: bpy.props.StringProperty()
     last_method: bpy.props.StringProperty()
     last_area_distortion: bpy.props.FloatProperty(description="Mean |relative area change| over the in-betweens")
@@ -38,4 +51,4 @@ class EStopSceneState(bpy.types.PropertyGroup):
     last_has_volume: bpy.props.BoolProperty(description="The mesh is closed, so its volume is defined")
 
 
-CLASSES = (EStopSceneState,)
+CLASSES = (EStopLandmark, EStopSceneState)

@@ -1,3 +1,3 @@
-from . import interpolate
+from . import interpolate, landmarks, register
 
-CLASSES = (*interpolate.CLASSES,)
+CLASSES = (*interpolate.CLASSES, *landmarks.CLASSES, *register.CLASSES)

@@ -9,6 +9,7 @@ from ..core.metrics import distortion_report
 from ..core.timing import stepped_keyframes
 from ..estopmotion_addon import mesh_bridge, shape_key_animation
 from .base import EStopOperator
+from .pairing import source_and_target
 
 TARGET_KEY = "EStop target"
 _OWN_KEY = re.compile(r"EStop (\d\.\d{3}|target)")
@@ -23,18 +24,6 @@ def is_own_key(name):
     return _OWN_KEY.fullmatch(name) is not None
 
 
-def _other_selected_mesh(context, source):
-    others = [obj for obj in context.selected_objects if obj is not source]
-    if not others:
-        raise EStopError("Select the target key pose too (source active, target selected), or set Target.")
-    meshes = [obj for obj in others if obj.type == 'MESH']
-    if len(meshes) > 1:
-        raise EStopError(f"{len(meshes)} other meshes are selected: select only the source and one target.")
-    if not meshes:
-        raise EStopError(f"The selected '{others[0].name}' is a {others[0].type.lower()}, not a mesh: select a mesh.")
-    return meshes[0]
-
-
 class ESTOPMOTION_OT_interpolate(EStopOperator, bpy.types.Operator):
     """Generate in-between poses from the active mesh to the target as shape keys"""
 
@@ -43,6 +32,10 @@ class ESTOPMOTION_OT_interpolate(EStopOperator, bpy.types.Operator):
 
     target: bpy.props.StringProperty(
         name="Target", description="Name of the object to interpolate to; empty: the other selected mesh",
+    )
+    target_key: bpy.props.StringProperty(
+        name="Target Shape Key",
+        description="Interpolate to this shape key of the source instead (e.g. 'EStop registered')",
     )
     steps: bpy.props.IntProperty(name="In-betweens", default=9, min=1, max=999, soft_max=48)
     method: bpy.props.EnumProperty(
@@ -66,20 +59,16 @@ class ESTOPMOTION_OT_interpolate(EStopOperator, bpy.types.Operator):
         return True
 
     def run(self, context):
-        source = context.active_object
-        if self.target:
-            target = bpy.data.objects.get(self.target)
-            if target is None:
-                raise EStopError(f"There is no object named '{self.target}': check the Target name.")
+        if self.target_key:
+            source = context.active_object
+            if source is None or source.type != 'MESH':
+                raise EStopError("Make the mesh with the target shape key the active object.")
+            V1 = mesh_bridge.shape_key_array(source, self.target_key)
         else:
-            target = _other_selected_mesh(context, source)
-        if target is source:
-            raise EStopError("Source and target are the same object: pick two key poses.")
-        mesh_bridge.vertex_array(target, "target")  # type check before the connectivity check
-        mesh_bridge.require_same_connectivity(source, target)
-
+            source, target = source_and_target(context, self.target)
+            mesh_bridge.require_same_connectivity(source, target)
+            V1 = mesh_bridge.vertex_array(target, "target", space_of=source)
         V0 = mesh_bridge.vertex_array(source, "source")
-        V1 = mesh_bridge.vertex_array(target, "target", space_of=source)
         F = mesh_bridge.triangle_array(source, "source")
         ts = np.arange(1, self.steps + 1) / (self.steps + 1)
         if self.method == 'ARAP':

@@ -1,3 +1,3 @@
-from . import inbetweens
+from . import inbetweens, registration
 
-CLASSES = (*inbetweens.CLASSES,)
+CLASSES = (*inbetweens.CLASSES, *registration.CLASSES)

@@ -1,12 +1,11 @@
 import bpy
 
+from .base import EStopPanel
 
-class ESTOPMOTION_PT_inbetweens(bpy.types.Panel):
+
+class ESTOPMOTION_PT_inbetweens(EStopPanel, bpy.types.Panel):
     bl_label = "In-betweens"
     bl_idname = "ESTOPMOTION_PT_inbetweens"
-    bl_space_type = 'VIEW_3D'
-    bl_region_type = 'UI'
-    bl_category = "E-StopMotion"
 
     def draw(self, context):
         layout = self.layout

@@ -78,3 +78,13 @@ def test_pick_vertex_returns_the_nearest_corner_of_the_hit_face():
     vertex, face, point = pick_vertex([0.9, 0.8, 1.0], [0, 0, -1], V, F)
     assert (vertex, face) == (3, 1) and np.allclose(point, [0.9, 0.8, 0.0])
     assert pick_vertex([5.0, 5.0, 1.0], [0, 0, -1], V, F) is None
+
+
+def test_progress_reports_and_cancels():
+    V0, V1, F = tentacle_character(40.0, rings=20, segments=10)
+    landmarks = [(i, i) for i in (0, 50, 120, len(V0) - 1)]
+    seen = []
+    register_nricp(V0, F, V1, F, landmarks, progress=lambda f, m: seen.append(f) or True)
+    assert len(seen) == len(NricpOptions().stiffness) and seen == sorted(seen) and seen[-1] < 1
+    with pytest.raises(EStopError, match="cancelled"):
+        register_nricp(V0, F, V1, F, landmarks, progress=lambda f, m: f < 0.3)
