@@ -55,6 +55,11 @@ def polygon_signature(obj, role="mesh"):
     return totals, corners
 
 
+def same_connectivity(a, b):
+    (t0, c0), (t1, c1) = polygon_signature(a), polygon_signature(b)
+    return len(a.data.vertices) == len(b.data.vertices) and np.array_equal(t0, t1) and np.array_equal(c0, c1)
+
+
 def require_same_connectivity(source, target):
     n0, n1 = len(source.data.vertices), len(target.data.vertices)
     if n0 != n1:

@@ -13,6 +13,16 @@ class EStopLandmark(bpy.types.PropertyGroup):
     target_index: bpy.props.IntProperty(name="Target Vertex", min=0)
 
 
+class EStopKeyPose(bpy.types.PropertyGroup):
+    """One key pose of the shot, in playing order."""
+
+    object: bpy.props.PointerProperty(name="Mesh", type=bpy.types.Object, poll=_is_mesh)
+    landmarks_file: bpy.props.StringProperty(
+        name="Landmarks", subtype='FILE_PATH',
+        description="JSON landmark pairs from the first key pose to this one (empty: align without landmarks)",
+    )
+
+
 class EStopSceneState(bpy.types.PropertyGroup):
     """The extension's per-scene settings (what the sidebar edits) and last results."""
 
@@ -38,6 +48,8 @@ class EStopSceneState(bpy.types.PropertyGroup):
         name="Frames per Pose", default=1, min=1, max=100,
         description="1: on ones, 2: on twos, and so on",
     )
+    key_poses: bpy.props.CollectionProperty(type=EStopKeyPose)
+    key_pose_index: bpy.props.IntProperty(name="Active Key Pose")
     landmarks: bpy.props.CollectionProperty(type=EStopLandmark)
     landmark_index: bpy.props.IntProperty(name="Active Landmark")
     # Last runs, shown in the panels.
@@ -51,4 +63,4 @@ class EStopSceneState(bpy.types.PropertyGroup):
     last_has_volume: bpy.props.BoolProperty(description="The mesh is closed, so its volume is defined")
 
 
-CLASSES = (EStopLandmark, EStopSceneState)
+CLASSES = (EStopLandmark, EStopKeyPose, EStopSceneState)

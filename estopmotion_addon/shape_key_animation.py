@@ -3,6 +3,9 @@
 import numpy as np
 from bpy_extras import anim_utils
 
+from ..core.timing import stepped_keyframes
+from . import mesh_bridge
+
 
 def _value_path(name):
     return f'key_blocks["{name}"].value'
@@ -39,3 +42,24 @@ def key_values_stepped(key, keyframes_by_name):
         for point in points:
             point.interpolation = 'CONSTANT'
         curve.update()
+
+
+def write_stepped_poses(scene, obj, named_positions, is_own_key, frame_start=None, frame_step=1):
+    """Replaces the operator's own shape keys on ``obj`` by ``named_positions`` (in order).
+
+    With a ``frame_start``, keys them for stepped playback: the rest shape on
+    ``frame_start``, then each pose in turn for ``frame_step`` frames; the scene's
+    frame range grows to fit. The timing is computed before anything is written.
+    """
+    names = [name for name, _ in named_positions]
+    if frame_start is not None:
+        keys, last_frame = stepped_keyframes(len(names) + 1, frame_start, frame_step)
+    removed = mesh_bridge.remove_shape_keys(obj, is_own_key)
+    mesh_bridge.write_shape_keys(obj, named_positions)
+    key = obj.data.shape_keys
+    remove_value_curves(key, set(removed) | set(names))
+    if frame_start is not None:
+        key_values_stepped(key, dict(zip(names, keys)))
+        scene.frame_start = min(scene.frame_start, frame_start)
+        scene.frame_end = max(scene.frame_end, last_frame)
+        scene.frame_set(scene.frame_current)

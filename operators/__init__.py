@@ -1,3 +1,3 @@
-from . import interpolate, landmarks, register
+from . import chain, interpolate, landmarks, register
 
-CLASSES = (*interpolate.CLASSES, *landmarks.CLASSES, *register.CLASSES)
+CLASSES = (*interpolate.CLASSES, *landmarks.CLASSES, *register.CLASSES, *chain.CLASSES)

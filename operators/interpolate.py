@@ -6,16 +6,16 @@ import numpy as np
 from ..core.arap import ArapInterpolator, linear_interpolate
 from ..core.errors import EStopError
 from ..core.metrics import distortion_report
-from ..core.timing import stepped_keyframes
 from ..estopmotion_addon import mesh_bridge, shape_key_animation
 from .base import EStopOperator
 from .pairing import source_and_target
 
 TARGET_KEY = "EStop target"
-_OWN_KEY = re.compile(r"EStop (\d\.\d{3}|target)")
+_OWN_KEY = re.compile(r"EStop (\d+\.\d{3}|target)")
 
 
 def inbetween_key_name(t):
+    """Named by the time along the shot: 0.250 between the first two key poses, 1.500 after the second."""
     return f"EStop {t:.3f}"
 
 
@@ -77,20 +77,10 @@ class ESTOPMOTION_OT_interpolate(EStopOperator, bpy.types.Operator):
             frames = np.stack([linear_interpolate(V0, V1, t) for t in ts])
         report = distortion_report(frames, ts, V0, V1, F, edge_lengths=False)
         names = [inbetween_key_name(t) for t in ts] + [TARGET_KEY]
-        if self.keyframe:
-            keys, last_frame = stepped_keyframes(len(names) + 1, self.frame_start, self.frame_step)
-
-        # Everything is computed: from here on, write.
-        removed = mesh_bridge.remove_shape_keys(source, is_own_key)
-        mesh_bridge.write_shape_keys(source, list(zip(names, [*frames, V1])))
-        key = source.data.shape_keys
-        shape_key_animation.remove_value_curves(key, set(removed) | set(names))
         scene = context.scene
-        if self.keyframe:
-            shape_key_animation.key_values_stepped(key, dict(zip(names, keys)))
-            scene.frame_start = min(scene.frame_start, self.frame_start)
-            scene.frame_end = max(scene.frame_end, last_frame)
-            scene.frame_set(scene.frame_current)
+        shape_key_animation.write_stepped_poses(
+            scene, source, list(zip(names, [*frames, V1])), is_own_key,
+            self.frame_start if self.keyframe else None, self.frame_step)
 
         state = scene.estopmotion
         state.last_source = source.name

@@ -1,3 +1,3 @@
-from . import inbetweens, registration
+from . import inbetweens, registration, shot
 
-CLASSES = (*inbetweens.CLASSES, *registration.CLASSES)
+CLASSES = (*inbetweens.CLASSES, *registration.CLASSES, *shot.CLASSES)
