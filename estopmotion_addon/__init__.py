@@ -5,7 +5,7 @@ Nothing here imports operators or panels; they import this.
 
 import bpy
 
-from . import properties
+from . import overlay, properties
 
 CLASSES = properties.CLASSES
 
@@ -13,7 +13,9 @@ CLASSES = properties.CLASSES
 def attach_state():
     """Hangs the extension's state on Scene (call after the classes are registered)."""
     bpy.types.Scene.estopmotion = bpy.props.PointerProperty(type=properties.EStopSceneState)
+    overlay.install()
 
 
 def detach_state():
+    overlay.uninstall()
     del bpy.types.Scene.estopmotion

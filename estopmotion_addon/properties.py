@@ -52,6 +52,11 @@ class EStopSceneState(bpy.types.PropertyGroup):
     key_pose_index: bpy.props.IntProperty(name="Active Key Pose")
     landmarks: bpy.props.CollectionProperty(type=EStopLandmark)
     landmark_index: bpy.props.IntProperty(name="Active Landmark")
+    landmark_source: bpy.props.PointerProperty(type=bpy.types.Object, poll=_is_mesh,
+                                               description="The mesh the landmarks' source vertices belong to")
+    landmark_target: bpy.props.PointerProperty(type=bpy.types.Object, poll=_is_mesh,
+                                               description="The mesh the landmarks' target vertices belong to")
+    landmark_warnings: bpy.props.StringProperty(description="What to fix about the landmarks, one per line")
     # Last runs, shown in the panels.
     last_registration: bpy.props.StringProperty(description="Source and target of the last registration")
     last_registration_rmse: bpy.props.FloatProperty(description="RMS distance to the target, scene units")

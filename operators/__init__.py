@@ -1,3 +1,3 @@
-from . import chain, interpolate, landmarks, register
+from . import chain, interpolate, landmarks, pick_landmarks, register
 
-CLASSES = (*interpolate.CLASSES, *landmarks.CLASSES, *register.CLASSES, *chain.CLASSES)
+CLASSES = (*interpolate.CLASSES, *landmarks.CLASSES, *pick_landmarks.CLASSES, *register.CLASSES, *chain.CLASSES)

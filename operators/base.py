@@ -16,3 +16,12 @@ class EStopOperator:
         except EStopError as error:
             self.report({'ERROR'}, str(error))
             return {'CANCELLED'}
+
+
+def remove_active_item(state, collection, index, what):
+    """Removes the active entry of one of the scene state's lists (``collection``, ``index``: property names)."""
+    items, active = getattr(state, collection), getattr(state, index)
+    if not 0 <= active < len(items):
+        raise EStopError(f"No {what} is active: click one in the list first.")
+    items.remove(active)
+    setattr(state, index, min(active, len(items) - 1))

@@ -8,7 +8,7 @@ from ..core.errors import EStopError
 from ..core.landmarks import load_landmarks
 from ..core.nricp import register_nricp
 from ..estopmotion_addon import mesh_bridge, shape_key_animation
-from .base import EStopOperator
+from .base import EStopOperator, remove_active_item
 from .interpolate import inbetween_key_name, is_own_key
 from .job_operator import JobOperator
 
@@ -46,11 +46,7 @@ class ESTOPMOTION_OT_remove_key_pose(EStopOperator, bpy.types.Operator):
     bl_label = "Remove Key Pose"
 
     def run(self, context):
-        state = context.scene.estopmotion
-        if not 0 <= state.key_pose_index < len(state.key_poses):
-            raise EStopError("No key pose is active: click one in the list first.")
-        state.key_poses.remove(state.key_pose_index)
-        state.key_pose_index = min(state.key_pose_index, len(state.key_poses) - 1)
+        remove_active_item(context.scene.estopmotion, "key_poses", "key_pose_index", "key pose")
 
 
 class ESTOPMOTION_OT_register_chain(JobOperator, bpy.types.Operator):

@@ -4,8 +4,9 @@ import bmesh
 import bpy
 
 from ..core.errors import EStopError
-from ..core.landmarks import LandmarkPair, load_landmarks, save_landmarks
-from .base import EStopOperator
+from ..core.landmarks import LandmarkPair, landmark_warnings, load_landmarks, save_landmarks
+from ..estopmotion_addon import mesh_bridge
+from .base import EStopOperator, remove_active_item
 from .pairing import source_and_target
 
 
@@ -13,7 +14,21 @@ def scene_pairs(state):
     return [LandmarkPair(l.source_index, l.target_index, l.name) for l in state.landmarks]
 
 
-def _append(state, source_index, target_index, name=""):
+def refresh_landmark_state(context, pair=None):
+    """Remembers which meshes the landmarks belong to and what is wrong with them (for the panel)."""
+    state = context.scene.estopmotion
+    pair = pair or source_and_target(context, required=False)
+    if pair is not None:
+        state.landmark_source, state.landmark_target = pair
+    source, target = state.landmark_source, state.landmark_target
+    if source is None or target is None:
+        state.landmark_warnings = ""
+        return
+    V = mesh_bridge.vertex_array(source, "source")
+    state.landmark_warnings = "\n".join(landmark_warnings(scene_pairs(state), V, len(target.data.vertices)))
+
+
+def add_pair(state, source_index, target_index, name=""):
     item = state.landmarks.add()
     item.source_index, item.target_index = source_index, target_index
     item.name = name or f"Landmark {len(state.landmarks)}"
@@ -37,7 +52,8 @@ class ESTOPMOTION_OT_add_landmark(EStopOperator, bpy.types.Operator):
                 if index >= len(obj.data.vertices):
                     raise EStopError(f"The {role} '{obj.name}' has {len(obj.data.vertices):,} vertices: "
                                      f"there is no vertex {index}.")
-        _append(context.scene.estopmotion, self.source_index, self.target_index, self.name)
+        add_pair(context.scene.estopmotion, self.source_index, self.target_index, self.name)
+        refresh_landmark_state(context, pair)
 
 
 class ESTOPMOTION_OT_remove_landmark(EStopOperator, bpy.types.Operator):
@@ -47,11 +63,8 @@ class ESTOPMOTION_OT_remove_landmark(EStopOperator, bpy.types.Operator):
     bl_label = "Remove Landmark"
 
     def run(self, context):
-        state = context.scene.estopmotion
-        if not 0 <= state.landmark_index < len(state.landmarks):
-            raise EStopError("No landmark is active: click one in the list first.")
-        state.landmarks.remove(state.landmark_index)
-        state.landmark_index = min(state.landmark_index, len(state.landmarks) - 1)
+        remove_active_item(context.scene.estopmotion, "landmarks", "landmark_index", "landmark")
+        refresh_landmark_state(context)
 
 
 class ESTOPMOTION_OT_move_landmark(EStopOperator, bpy.types.Operator):
@@ -80,6 +93,7 @@ class ESTOPMOTION_OT_clear_landmarks(EStopOperator, bpy.types.Operator):
 
     def run(self, context):
         context.scene.estopmotion.landmarks.clear()
+        refresh_landmark_state(context)
 
 
 class ESTOPMOTION_OT_landmarks_from_selection(EStopOperator, bpy.types.Operator):
@@ -102,7 +116,8 @@ class ESTOPMOTION_OT_landmarks_from_selection(EStopOperator, bpy.types.Operator)
                              f"'{target.name}': click the same number on each, in matching order.")
         state = context.scene.estopmotion
         for s, t in zip(*orders):
-            _append(state, s, t)
+            add_pair(state, s, t)
+        refresh_landmark_state(context, (source, target))
         self.report({'INFO'}, f"{len(orders[0])} landmark pairs added")
 
 
@@ -146,7 +161,8 @@ class ESTOPMOTION_OT_load_landmarks(_JsonFileOperator, bpy.types.Operator):
         state = context.scene.estopmotion
         state.landmarks.clear()
         for p in pairs:
-            _append(state, p.source_index, p.target_index, p.name)
+            add_pair(state, p.source_index, p.target_index, p.name)
+        refresh_landmark_state(context)
         self.report({'INFO'}, f"{len(pairs)} landmark pairs loaded")
 
 

@@ -22,6 +22,7 @@ class ESTOPMOTION_PT_registration(EStopPanel, bpy.types.Panel):
         row = layout.row()
         row.template_list("ESTOPMOTION_UL_landmarks", "", state, "landmarks", state, "landmark_index", rows=4)
         col = row.column(align=True)
+        col.operator("estopmotion.pick_landmarks", text="", icon='RESTRICT_SELECT_OFF')
         col.operator("estopmotion.landmarks_from_selection", text="", icon='ADD')
         col.operator("estopmotion.remove_landmark", text="", icon='REMOVE')
         col.separator()
@@ -32,8 +33,8 @@ class ESTOPMOTION_PT_registration(EStopPanel, bpy.types.Panel):
         row = layout.row(align=True)
         row.operator("estopmotion.load_landmarks", text="Load", icon='FILE_FOLDER')
         row.operator("estopmotion.save_landmarks", text="Save", icon='FILE_TICK')
-        if len(state.landmarks) < 3:
-            layout.label(text=f"{len(state.landmarks)} pairs: add at least 3", icon='ERROR')
+        for line in state.landmark_warnings.splitlines():
+            layout.label(text=line, icon='ERROR')
         op = layout.operator("estopmotion.register", icon='MOD_SHRINKWRAP')
         op.target = state.target.name if state.target else ""
         if state.last_registration:

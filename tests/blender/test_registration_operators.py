@@ -125,3 +125,27 @@ def test_job_runs_in_a_worker_and_cancels(extension):
     job.wait(5)
     assert job.done and job.result is None and "cancelled" in str(job.error)
     assert Job(lambda progress: 42).run_blocking().result == 42
+
+
+def test_picking_a_transformed_object_and_landmark_warnings(two_tetrahedra, extension):
+    from estopmotion.estopmotion_addon import overlay
+    from estopmotion.operators.pick_landmarks import pick_on_object
+
+    source, target = two_tetrahedra
+    target.location = (5.0, 0.0, 0.0)
+    target.scale = (0.5, 0.5, 0.5)
+    bpy.context.view_layer.update()
+    V = 2 * np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    F = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    # a ray down onto the target's world-space copy of vertex 3 (local (0, 0, 2), world (5, 0, 1))
+    assert pick_on_object(target, V, F, (5.05, 0.05, 3.0), (0.0, 0.0, -1.0)) == 3
+    assert pick_on_object(target, V, F, (0.05, 0.05, 3.0), (0.0, 0.0, -1.0)) is None
+    bpy.ops.estopmotion.add_landmark(source_index=0, target_index=1)
+    state = bpy.context.scene.estopmotion
+    assert (state.landmark_source, state.landmark_target) == (source, target)
+    assert "add at least 3" in state.landmark_warnings
+    for s, t in ((1, 2), (2, 3), (3, 0)):
+        bpy.ops.estopmotion.add_landmark(source_index=s, target_index=t)
+    assert state.landmark_warnings == ""
+    assert overlay._handles == []  # no drawing without a user interface
+    assert not bpy.ops.estopmotion.pick_landmarks.poll()  # needs a 3D viewport to click in
