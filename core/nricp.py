@@ -34,7 +34,7 @@ class NricpOptions:
     """Settings of ``register_nricp``; the defaults suit scans of one character in two poses."""
 
     stiffness: tuple = (50.0, 20.0, 8.0, 4.0, 2.0, 1.0, 0.5, 0.25)  # ARAP weight per step (data term = 1)
-    iterations: int = 6  # inner iterations per stiffness step, at most
+    iterations: int = 6  # correspondence updates (each one local/global ARAP step) per stiffness, at most
     tolerance: float = 2e-4  # a step ends when no vertex moves more than this (x target diagonal)
     landmark_weight: float = 10.0  # per landmark, relative to one vertex's data term
     landmark_until: float = 1.0  # landmarks are dropped below this stiffness
@@ -100,20 +100,20 @@ def register_nricp(source_vertices, source_faces, target_vertices, target_faces,
         start = time.perf_counter()
         with_landmarks = len(active) and stiffness >= opts.landmark_until
         for iteration in range(1, opts.iterations + 1):
-            system, rhs = regulariser.normal_equations(X, stiffness)
+            # Correspondences, rotations (local step), then the positions (global step).
             w, closest = target.forward(X, Fs, opts, diagonal)
-            system = system + sp.diags(w * mass)
-            rhs += (w * mass)[:, None] * closest
+            system = regulariser.system(stiffness) + sp.diags(w * mass)
+            data_rhs = (w * mass)[:, None] * closest
             if opts.symmetric_weight > 0:
                 B, wt = target.backward(X, Fs, opts, diagonal)
                 BtW = B.T @ sp.diags(wt * opts.symmetric_weight)
                 system = system + BtW @ B
-                rhs += BtW @ Vt
+                data_rhs += BtW @ Vt
             if with_landmarks:
                 weight = np.bincount(active[:, 0], minlength=len(X)) * opts.landmark_weight * mass.mean()
                 system = system + sp.diags(weight)
-                np.add.at(rhs, active[:, 0], opts.landmark_weight * mass.mean() * Vt[active[:, 1]])
-            X_new = regulariser.solve(system, rhs)
+                np.add.at(data_rhs, active[:, 0], opts.landmark_weight * mass.mean() * Vt[active[:, 1]])
+            X_new = regulariser.factor(system)(data_rhs + regulariser.rhs(X, stiffness))
             moved = np.abs(X_new - X).max()
             X = X_new
             if moved < opts.tolerance * diagonal:
@@ -284,31 +284,36 @@ class _ArapRegulariser:
         self.P = P
         self.order = nested_dissection_order(P, np.stack([i, j], axis=1))
 
-    def normal_equations(self, X, stiffness):
-        """The regulariser's part of the normal equations at the current rotations (local step)."""
+    def system(self, stiffness):
+        # Each undirected edge appears twice, (i, j) and (j, i): hence the factor 2.
+        return 2.0 * stiffness * self.laplacian + sp.diags(self.anchor)
+
+    def rhs(self, X, stiffness):
+        """The regulariser's right-hand side at the rotations that best fit X (the local step)."""
         d = X[self.i] - X[self.j]
-        cov = np.zeros((self.n, 9))
         outer = (self.w[:, None, None] * d[:, :, None] * self.edge_vectors[:, None, :]).reshape(-1, 9)
-        for k in range(9):
-            cov[:, k] = np.bincount(self.i, weights=outer[:, k], minlength=self.n)
-        # Closest rotations to M = sum w d e^T (so that R e approximates d). igl
-        # takes the matrices interleaved by rows and returns the transposes side by side.
-        M = cov.reshape(-1, 3, 3)
+        M = np.stack([np.bincount(self.i, weights=outer[:, k], minlength=self.n) for k in range(9)], axis=1)
+        # Closest rotations to M = sum w d e^T (so that R e approximates d). igl takes
+        # the matrices interleaved by rows and returns their transposes side by side.
+        M = M.reshape(-1, 3, 3)
         R = igl.fit_rotations(M.transpose(1, 0, 2).reshape(-1, 3)).reshape(3, self.n, 3).transpose(1, 2, 0)
         Re = np.einsum("kab,kb->ka", R[self.i], self.edge_vectors) * self.w[:, None]
         rhs = np.stack([np.bincount(self.i, weights=Re[:, c], minlength=self.n)
                         - np.bincount(self.j, weights=Re[:, c], minlength=self.n) for c in range(3)], axis=1)
-        # Each undirected edge appears twice (i, j) and (j, i), hence the factor 2 on the Laplacian.
-        system = 2.0 * stiffness * self.laplacian + sp.diags(self.anchor)
-        return system, stiffness * rhs + self.anchor[:, None] * self.P
+        return stiffness * rhs + self.anchor[:, None] * self.P
 
-    def solve(self, system, rhs):
+    def factor(self, system):
+        """SuperLU on the nested-dissection order (SPD: diagonal pivots); returns the solve."""
         o = self.order
         lu = splu(system.tocsr()[o][:, o].tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.0,
                   options={"SymmetricMode": True})
-        X = np.empty_like(rhs)
-        X[o] = lu.solve(np.asfortranarray(rhs[o]))
-        return X
+
+        def solve(rhs):
+            X = np.empty_like(rhs)
+            X[o] = lu.solve(np.asfortranarray(rhs[o]))
+            return X
+
+        return solve
 
 
 def pick_vertex(ray_origin, ray_direction, vertices, faces):
