@@ -105,3 +105,9 @@ def distortion_report(frames, ts, source_vertices, target_vertices, faces, edge_
             edge.append(float(np.mean(np.abs(lengths[ok] / reference[ok] - 1.0))) if ok.any() else 0.0)
     return DistortionReport(ts, np.array(area), np.array(volume) if closed else None,
                             np.array(edge) if edge_lengths else None)
+
+
+def heat_colours(values, high):
+    """RGBA rows of a heat map (libigl's jet): 0 blue, ``high`` and beyond red."""
+    x = np.clip(np.asarray(values, dtype=np.float64) / max(high, 1e-300), 0.0, 1.0)
+    return np.hstack([igl.colormap(igl.JET, x, False), np.ones((len(x), 1))])

@@ -57,9 +57,20 @@ class StiffnessStep:
 class NricpResult:
     vertices: np.ndarray  # (N, 3): the source moved onto the target, with the source's connectivity
     distances: np.ndarray  # (N,) distance of each result vertex to the target surface
+    target_distances: np.ndarray  # (M,) distance of each target vertex to the result surface
     history: list = field(default_factory=list)  # one StiffnessStep per stiffness
     similarity: tuple = None  # (scale, R, t) of the initial alignment: x -> scale * R @ x + t
     warnings: list = field(default_factory=list)  # things the artist should know (holes, loose vertices...)
+
+    @property
+    def rmse(self):
+        """RMS distance of the result to the target surface."""
+        return float(np.sqrt(np.mean(self.distances ** 2)))
+
+    @property
+    def hausdorff(self):
+        """Two-sided Hausdorff distance between the result and the target."""
+        return float(max(self.distances.max(), self.target_distances.max()))
 
 
 def register_nricp(source_vertices, source_faces, target_vertices, target_faces, landmarks=(), options=None,
@@ -124,7 +135,8 @@ def register_nricp(source_vertices, source_faces, target_vertices, target_faces,
     if opts.project:
         X = np.where(regulariser.referenced[:, None], target.tree.squared_distance(Vt, Ft, X)[2], X)
     distances = np.sqrt(target.tree.squared_distance(Vt, Ft, X)[0])
-    return NricpResult(X, distances, history, (scale, R, t), warnings)
+    target_distances = np.sqrt(igl.point_mesh_squared_distance(Vt, X, Fs)[0])
+    return NricpResult(X, distances, target_distances, history, (scale, R, t), warnings)
 
 
 def _landmark_pairs(landmarks, n_source, n_target):

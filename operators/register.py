@@ -1,9 +1,9 @@
 import bpy
-import igl
 import numpy as np
 
 from ..core.errors import EStopError
 from ..core.landmarks import landmark_warnings
+from ..core.metrics import heat_colours
 from ..core.nricp import register_nricp
 from ..estopmotion_addon import mesh_bridge
 from .job_operator import JobOperator
@@ -43,7 +43,7 @@ class ESTOPMOTION_OT_register(JobOperator, bpy.types.Operator):
             return register_nricp(Vs, Fs, Vt, Ft, landmarks, progress=progress)
 
         def finish(context, result):
-            write_registration(self, context, source.name, target.name, result, Vt, Fs)
+            write_registration(self, context, source.name, target.name, result)
             return {'FINISHED'}
 
         return work, finish
@@ -56,7 +56,7 @@ def read_pair(source, target):
     return Vs, mesh_bridge.triangle_array(source, "source"), Vt, mesh_bridge.triangle_array(target, "target")
 
 
-def write_registration(operator, context, source_name, target_name, result, Vt, Fs):
+def write_registration(operator, context, source_name, target_name, result):
     """The registered pose as shape key, its distance heat map, and the report."""
     source = bpy.data.objects[source_name]
     if len(source.data.vertices) != len(result.vertices):
@@ -64,9 +64,7 @@ def write_registration(operator, context, source_name, target_name, result, Vt, 
     mesh_bridge.write_shape_keys(source, [(REGISTERED_KEY, result.vertices)])
     diagonal = float(np.linalg.norm(np.ptp(result.vertices, axis=0)))
     mesh_bridge.write_point_colours(source, DISTANCE_COLOURS, heat_colours(result.distances, 0.01 * diagonal))
-    back = np.sqrt(_squared_distance(Vt, result.vertices, Fs))
-    rmse = float(np.sqrt(np.mean(result.distances ** 2)))
-    hausdorff = float(max(result.distances.max(), back.max()))
+    rmse, hausdorff = result.rmse, result.hausdorff
     state = context.scene.estopmotion
     state.last_registration = f"{source_name} -> {target_name}"
     state.last_registration_rmse, state.last_registration_hausdorff = rmse, hausdorff
@@ -74,17 +72,6 @@ def write_registration(operator, context, source_name, target_name, result, Vt, 
         operator.report({'WARNING'}, warning)
     operator.report({'INFO'}, f"Registered '{source_name}' onto '{target_name}' as shape key '{REGISTERED_KEY}': "
                               f"RMSE {rmse:.4g}, Hausdorff {hausdorff:.4g}")
-
-
-def _squared_distance(points, vertices, faces):
-    return igl.point_mesh_squared_distance(points, vertices, faces)[0]
-
-
-def heat_colours(values, high):
-    """RGBA heat map (libigl's jet): 0 blue, ``high`` and beyond red."""
-    x = np.clip(np.asarray(values, dtype=np.float64) / max(high, 1e-300), 0.0, 1.0)
-    rgb = igl.colormap(igl.JET, x, False)
-    return np.hstack([rgb, np.ones((len(x), 1))])
 
 
 CLASSES = (ESTOPMOTION_OT_register,)
