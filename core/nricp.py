@@ -12,7 +12,10 @@ transforms per vertex cannot follow large rotations):
 - closest points are taken both ways, source to target and target to source,
   so parts cannot slide off and leave some of the target uncovered;
 - the stiffness starts high enough that whole parts move nearly rigidly onto
-  the target's shape before the fit turns local.
+  the target's shape before the fit turns local;
+- coarse to fine: the whole schedule runs on a decimated copy (many cheap
+  iterations), the full mesh follows it as-rigidly-as-possible, and only the
+  low stiffnesses are repeated at full resolution.
 A final projection puts every vertex on the target surface.
 """
 
@@ -41,6 +44,10 @@ class NricpOptions:
     symmetric_weight: float = 1.0  # target-to-source term; 0 turns it off
     max_normal_angle: float = 90.0  # degrees; correspondences whose normals differ more are ignored
     outlier_distance: float = 0.1  # correspondences farther than this (x target diagonal) are ignored
+    coarse_faces: int = 3000  # fit a decimated copy first (0: off); the full mesh then follows it
+    fine_from: float = 2.0  # stiffnesses up to this are repeated on the full mesh
+    fine_iterations: int = 3
+    handoff_iterations: int = 20  # ARAP iterations carrying the coarse fit over to the full mesh
     prewarp: bool = True
     project: bool = True
 
@@ -97,29 +104,62 @@ def register_nricp(source_vertices, source_faces, target_vertices, target_faces,
 
     scale, R, t = _similarity(Vs, Fs, target, pairs, diagonal)
     X = scale * Vs @ R.T + t
+    reference = X
     regulariser = _ArapRegulariser(X, Fs)
     active = pairs[regulariser.referenced[pairs[:, 0]]]
     if opts.prewarp and len(active):
         X = _arap_warp(X, Fs, active[:, 0], Vt[active[:, 1]], regulariser.referenced)
 
-    mass = regulariser.mass
-    history = []
     report = progress or (lambda fraction, message: True)
-    for step, stiffness in enumerate(opts.stiffness):
-        if report(step / (len(opts.stiffness) + 1), f"Registering: stiffness {stiffness:g}") is False:
+    history = []
+    coarse = _coarse_mesh(X, Fs, opts.coarse_faces)
+    if coarse is not None:
+        keep, faces = coarse
+        position = np.full(len(X), -1)
+        position[keep] = np.arange(len(keep))
+        nearest = keep[np.argmin(((X[active[:, 0], None, :] - X[keep][None]) ** 2).sum(axis=2), axis=1)] \
+            if len(active) else np.zeros(0, dtype=np.int64)
+        coarse_pairs = np.stack([position[nearest], active[:, 1]], axis=1) if len(active) else active
+        stride = max(1, len(Vt) // (2 * len(keep)))
+        Y = _fit(X[keep], faces, _ArapRegulariser(reference[keep], faces), target, coarse_pairs, opts.stiffness,
+                 opts.iterations, opts, diagonal, lambda f, m: report(0.7 * f, m), history, stride)
+        # Carry the coarse fit over: the full mesh follows it as-rigidly-as-possible.
+        handles = np.concatenate([keep, active[:, 0]])
+        goals = np.concatenate([Y, Vt[active[:, 1]]])
+        X = _arap_warp(X, Fs, handles, goals, regulariser.referenced, iterations=opts.handoff_iterations)
+        fine = tuple(k for k in opts.stiffness if k <= opts.fine_from)
+        X = _fit(X, Fs, regulariser, target, active, fine, opts.fine_iterations, opts, diagonal,
+                 lambda f, m: report(0.7 + 0.3 * f, m), history, 1)
+    else:
+        X = _fit(X, Fs, regulariser, target, active, opts.stiffness, opts.iterations, opts, diagonal, report,
+                 history, 1)
+
+    if opts.project:
+        X = np.where(regulariser.referenced[:, None], target.tree.squared_distance(Vt, Ft, X)[2], X)
+    distances = np.sqrt(target.tree.squared_distance(Vt, Ft, X)[0])
+    target_distances = np.sqrt(igl.point_mesh_squared_distance(Vt, X, Fs)[0])
+    return NricpResult(X, distances, target_distances, history, (scale, R, t), warnings)
+
+
+def _fit(X, F, regulariser, target, active, stiffnesses, iterations, opts, diagonal, report, history, stride):
+    """The non-rigid ICP proper: for each stiffness, alternate correspondences and ARAP steps."""
+    Vt = target.V
+    mass = regulariser.mass
+    for step, stiffness in enumerate(stiffnesses):
+        if report(step / (len(stiffnesses) + 1), f"Registering: stiffness {stiffness:g}") is False:
             raise EStopError("Registration cancelled.")
         start = time.perf_counter()
         with_landmarks = len(active) and stiffness >= opts.landmark_until
-        for iteration in range(1, opts.iterations + 1):
+        for iteration in range(1, iterations + 1):
             # Correspondences, rotations (local step), then the positions (global step).
-            w, closest = target.forward(X, Fs, opts, diagonal)
+            w, closest = target.forward(X, F, opts, diagonal)
             system = regulariser.system(stiffness) + sp.diags(w * mass)
             data_rhs = (w * mass)[:, None] * closest
             if opts.symmetric_weight > 0:
-                B, wt = target.backward(X, Fs, opts, diagonal)
+                B, wt, points = target.backward(X, F, opts, diagonal, stride)
                 BtW = B.T @ sp.diags(wt * opts.symmetric_weight)
                 system = system + BtW @ B
-                data_rhs += BtW @ Vt
+                data_rhs += BtW @ points
             if with_landmarks:
                 weight = np.bincount(active[:, 0], minlength=len(X)) * opts.landmark_weight * mass.mean()
                 system = system + sp.diags(weight)
@@ -129,14 +169,20 @@ def register_nricp(source_vertices, source_faces, target_vertices, target_faces,
             X = X_new
             if moved < opts.tolerance * diagonal:
                 break
-        distance = np.sqrt(target.tree.squared_distance(Vt, Ft, X)[0])
+        distance = np.sqrt(target.tree.squared_distance(Vt, target.F, X)[0])
         history.append(StiffnessStep(stiffness, iteration, float(distance.mean()), time.perf_counter() - start))
+    return X
 
-    if opts.project:
-        X = np.where(regulariser.referenced[:, None], target.tree.squared_distance(Vt, Ft, X)[2], X)
-    distances = np.sqrt(target.tree.squared_distance(Vt, Ft, X)[0])
-    target_distances = np.sqrt(igl.point_mesh_squared_distance(Vt, X, Fs)[0])
-    return NricpResult(X, distances, target_distances, history, (scale, R, t), warnings)
+
+def _coarse_mesh(X, F, faces):
+    """A decimated copy whose vertices are source vertices: (their indices, its faces), or None."""
+    if not faces or len(F) < 2 * faces:
+        return None
+    try:
+        _, G, _, birth = igl.decimate(X, F.astype(np.int32), faces)
+    except (RuntimeError, ValueError):  # libigl needs a manifold mesh
+        return None
+    return birth.astype(np.int64), G.astype(np.int64)
 
 
 def _landmark_pairs(landmarks, n_source, n_target):
@@ -188,17 +234,18 @@ class _Target:
         ok &= ~self.boundary_face[face]
         return ok.astype(np.float64), closest
 
-    def backward(self, X, F, opts, diagonal):
-        """Each target vertex's closest point on the source, as barycentric rows, with area weights."""
-        d2, face, closest = igl.point_mesh_squared_distance(self.V, X, F)
+    def backward(self, X, F, opts, diagonal, stride=1):
+        """Target vertices' (every ``stride``-th) closest points on the source, as barycentric rows, area-weighted."""
+        P = self.V[::stride]
+        d2, face, closest = igl.point_mesh_squared_distance(P, X, F)
         corners = F[face]
         bary = igl.barycentric_coordinates(closest, X[corners[:, 0]], X[corners[:, 1]], X[corners[:, 2]])
         normals = igl.per_face_normals(X, F, np.array([0.0, 0.0, 1.0]))[face]
-        ok = np.einsum("ij,ij->i", normals, self.vertex_normals) > np.cos(np.radians(opts.max_normal_angle))
+        ok = np.einsum("ij,ij->i", normals, self.vertex_normals[::stride]) > np.cos(np.radians(opts.max_normal_angle))
         ok &= d2 < (opts.outlier_distance * diagonal) ** 2
-        rows = np.repeat(np.arange(len(self.V)), 3)
-        B = sp.csr_matrix((bary.ravel(), (rows, corners.ravel())), shape=(len(self.V), len(X)))
-        return B, ok * self.mass / self.mass.mean()
+        rows = np.repeat(np.arange(len(P)), 3)
+        B = sp.csr_matrix((bary.ravel(), (rows, corners.ravel())), shape=(len(P), len(X)))
+        return B, stride * ok * self.mass[::stride] / self.mass.mean(), P
 
 
 def _similarity(Vs, Fs, target, pairs, diagonal):
@@ -256,7 +303,7 @@ def _vertex_areas(V, F):
     return np.bincount(F.ravel(), weights=np.repeat(igl.doublearea(V, F) / 6.0, 3), minlength=len(V))
 
 
-def _arap_warp(X, F, handles, positions, referenced):
+def _arap_warp(X, F, handles, positions, referenced, iterations=20):
     """As-rigid-as-possible deformation of (X, F) moving vertices ``handles`` to ``positions``.
 
     Loose vertices (in no face) stay where they are; libigl's ARAP needs every vertex in a face.
@@ -265,7 +312,7 @@ def _arap_warp(X, F, handles, positions, referenced):
     index[referenced] = np.arange(referenced.sum())
     handles, first = np.unique(index[handles], return_index=True)
     data = igl.ARAPData()
-    data.max_iter = 20
+    data.max_iter = iterations
     inner = X[referenced]
     igl.arap_precomputation(inner, index[F], 3, handles.astype(np.int32), data)
     warped = X.copy()

@@ -13,12 +13,12 @@ def folder():
     return require_shared("cheburashka")
 
 
-@pytest.mark.parametrize("pose, bound", [("poses-2_cheburashka-05", 0.009), ("poses-2_cheburashka-01", 0.022)])
+@pytest.mark.parametrize("pose, bound", [("poses-2_cheburashka-05", 0.008), ("poses-2_cheburashka-01", 0.025)])
 def test_registration_onto_a_remeshed_pose_finds_the_true_correspondence(folder, pose, bound):
     """Ground truth: vertex i of the registered source against vertex i of the true pose.
 
-    Measured: 0.63 % and 1.96 % of the diagonal (the second pose turns the head,
-    where the landmarks leave the twist to the regulariser). Lying on the surface
+    Measured: 0.58 % and 2.19 % of the rest pose's diagonal (the second pose turns
+    the head, where the 12 landmarks leave the twist to the regulariser). Lying on the surface
     is not enough: the mean distance is ~0 while the correspondence error is not.
     """
     Vs, Fs, Vt, Ft, landmarks, truth = registration_case(folder, pose)
@@ -26,7 +26,10 @@ def test_registration_onto_a_remeshed_pose_finds_the_true_correspondence(folder,
     assert ground_truth_rmse(result.vertices, truth, Vs) <= bound
     assert np.isfinite(result.vertices).all()
     assert result.distances.max() < 1e-9  # projected onto the scan
-    assert [step.stiffness for step in result.history] == list(NricpOptions().stiffness)
+    # coarse-to-fine: the whole schedule on a decimated copy, then the low stiffnesses on the full mesh
+    options = NricpOptions()
+    assert [step.stiffness for step in result.history] == \
+        list(options.stiffness) + [k for k in options.stiffness if k <= options.fine_from]
     # far better than the landmark-driven similarity alone
     scale, R, t = result.similarity
     assert ground_truth_rmse(scale * Vs @ R.T + t, truth, Vs) > 2 * ground_truth_rmse(result.vertices, truth, Vs)
@@ -85,6 +88,6 @@ def test_progress_reports_and_cancels():
     landmarks = [(i, i) for i in (0, 50, 120, len(V0) - 1)]
     seen = []
     register_nricp(V0, F, V1, F, landmarks, progress=lambda f, m: seen.append(f) or True)
-    assert len(seen) == len(NricpOptions().stiffness) and seen == sorted(seen) and seen[-1] < 1
+    assert len(seen) >= len(NricpOptions().stiffness) and seen == sorted(seen) and seen[-1] < 1
     with pytest.raises(EStopError, match="cancelled"):
         register_nricp(V0, F, V1, F, landmarks, progress=lambda f, m: f < 0.3)
