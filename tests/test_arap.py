@@ -4,7 +4,7 @@ import pytest
 from core.arap import ArapInterpolator, linear_interpolate, rotation_matrices, rotation_vectors
 from core.errors import EStopError
 from core.metrics import distortion_report
-from core.procedural import tentacle_character, curl
+from core.procedural import tentacle_character
 
 
 def diagonal(V):
@@ -84,7 +84,6 @@ def test_split_seam_moves_like_the_welded_mesh():
     # Split the mesh along a ring: duplicate its vertices for the faces on one side.
     ring = np.arange(1 + 10 * 12, 1 + 11 * 12)
     copies = np.arange(len(V0), len(V0) + len(ring))
-    remap = np.arange(len(V0))
     split_F = F.copy()
     beyond = np.isin(F, np.arange(1 + 11 * 12, len(V0))).any(axis=1)
     mapping = dict(zip(ring, copies))
@@ -95,11 +94,9 @@ def test_split_seam_moves_like_the_welded_mesh():
     welded = ArapInterpolator(V0, V1, F)(0.5)
     assert np.abs(split[: len(V0)] - welded).max() <= 1e-9 * diagonal(V0)
     assert np.abs(split[copies] - split[ring]).max() <= 1e-9 * diagonal(V0)
-    del remap
 
 
 def test_odd_meshes_give_finite_output_and_exact_ends():
-    rng = np.random.default_rng(0)
     V0, V1, F = tentacle_character(120.0, rings=20, segments=10)
     n = len(V0)
     # second component, shifted and rotated differently
@@ -124,7 +121,6 @@ def test_odd_meshes_give_finite_output_and_exact_ends():
     assert np.abs(frames[-1] - V1a).max() <= 1e-9 * d
     # the lone vertex has no shape to keep: it moves linearly
     assert np.allclose(frames[3][-1], linear_interpolate(V0a, V1a, 0.5)[-1])
-    del rng
 
 
 def test_single_triangle():

@@ -17,8 +17,6 @@ module_name = "bl_ext.user_default.estopmotion"
 package = sys.modules.get(module_name)
 enabled = [m.__name__ for m in addon_utils.modules() if addon_utils.check(m.__name__)[1]]
 
-import numpy as np  # noqa: E402
-
 from bl_ext.user_default.estopmotion.core.procedural import tentacle_character  # noqa: E402
 
 V0, V1, F = tentacle_character(200.0, rings=24, segments=10)
