@@ -32,13 +32,16 @@ for name, V in (("Rest", V0), ("Curled", V1)):
     objects.append(obj)
 bpy.context.view_layer.objects.active = objects[0]
 status = bpy.ops.estopmotion.interpolate(steps=3)
+for index in (0, 40, 120, len(V0) - 1):
+    bpy.ops.estopmotion.add_landmark(source_index=index, target_index=index)
+registered = bpy.ops.estopmotion.register()
 keys = [b.name for b in objects[0].data.shape_keys.key_blocks]
 operator_module = bpy.types.ESTOPMOTION_OT_interpolate.__module__
 import scipy  # noqa: E402
 import igl  # noqa: E402
 
 print("RESULT " + json.dumps({
-    "install": sorted(result), "status": sorted(status), "keys": keys,
+    "install": sorted(result), "status": sorted(status), "registered": sorted(registered), "keys": keys,
     "package_file": package.__file__, "enabled": module_name in enabled,
     "operator_module": operator_module, "scipy": scipy.__file__, "igl": igl.__file__,
 }))

@@ -42,8 +42,8 @@ def test_zip_installs_enables_and_runs(tmp_path):
     assert result["install"] == ["FINISHED"] and result["enabled"]
     assert result["operator_module"] == "bl_ext.user_default.estopmotion.operators.interpolate"
     assert result["package_file"].startswith(str(tmp_path / "user"))
-    assert result["status"] == ["FINISHED"]
-    assert result["keys"] == ["Basis", "EStop 0.250", "EStop 0.500", "EStop 0.750", "EStop target"]
+    assert result["status"] == ["FINISHED"] and result["registered"] == ["FINISHED"]
+    assert result["keys"] == ["Basis", "EStop 0.250", "EStop 0.500", "EStop 0.750", "EStop target", "EStop registered"]
     # scipy and libigl came from the zip's wheels, for this Python.
     for module in ("scipy", "igl"):
         assert result[module].startswith(str(tmp_path / "user" / "extensions" / ".local")), result[module]
