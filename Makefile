@@ -8,7 +8,7 @@ BLENDER_EXT = $(VENV52)/bin/python $(wildcard $(VENV52)/lib/python3.13/site-pack
 PYTEST_ARGS ?=
 VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' blender_manifest.toml)
 
-.PHONY: setup test demo bench bench-nricp extension clean
+.PHONY: setup test demo bench bench-nricp bench-camera extension clean
 setup: $(VENV52)/.installed $(VENV45)/.installed
 
 $(VENV52)/.installed: requirements/bpy52.txt
@@ -43,6 +43,9 @@ demo: $(VENV52)/.installed
 
 bench: $(VENV52)/.installed
 	$(VENV52)/bin/python scripts/bench_arap.py
+
+bench-camera: $(VENV52)/.installed
+	$(VENV52)/bin/python scripts/bench_camera.py
 
 bench-nricp: $(VENV52)/.installed
 	$(VENV52)/bin/pip install --quiet -r requirements/bench.txt

@@ -1,0 +1,182 @@
+"""Cameras: solving one from clicked 2D-3D pairs, and converting to and from Blender's.
+
+Convention: x_cam = R X + t, +z forward, y down, pixels measured from the image's
+top-left corner (OpenCV / COLMAP); K = [[f, 0, cx], [0, f, cy], [0, 0, 1]].
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import rq
+from scipy.optimize import least_squares
+
+from .arap import rotation_matrices, rotation_vectors
+from .errors import EStopError
+
+# Blender cameras look down their -z with +y up: flip y and z to get the computer-vision camera.
+_FLIP = np.diag([1.0, -1.0, -1.0])
+
+
+@dataclass
+class CameraSolution:
+    K: np.ndarray  # (3, 3)
+    R: np.ndarray  # (3, 3), x_cam = R X + t
+    t: np.ndarray  # (3,)
+    rms_px: float
+    errors_px: np.ndarray  # (n,) reprojection error of each pair
+
+    @property
+    def focal_px(self):
+        return float(self.K[0, 0])
+
+    @property
+    def center(self):
+        """The camera's position in the world."""
+        return -self.R.T @ self.t
+
+
+def project(K, R, t, points_3d):
+    """Pixels (n, 2) of world points (n, 3)."""
+    x = np.asarray(points_3d, dtype=np.float64) @ np.asarray(R).T + np.asarray(t)
+    uv = x @ np.asarray(K).T
+    return uv[:, :2] / uv[:, 2:3]
+
+
+def solve_camera(points_2d, points_3d, image_size, focal_px=None):
+    """Camera pose (and focal length, when ``focal_px`` is None) from at least 6 pairs.
+
+    Square pixels and the principal point at the image centre are assumed. A
+    known focal length goes to pycolmap's robust absolute pose (P3P in RANSAC,
+    then refinement); an unknown one starts from a normalised DLT, refined by
+    Levenberg-Marquardt on the reprojection error.
+    """
+    x = np.asarray(points_2d, dtype=np.float64).reshape(-1, 2)
+    X = np.asarray(points_3d, dtype=np.float64).reshape(-1, 3)
+    if len(x) != len(X):
+        raise EStopError(f"{len(x)} image points but {len(X)} mesh points: each click needs its vertex.")
+    if len(x) < 6:
+        raise EStopError(f"Solving a camera needs at least 6 point pairs; there are {len(x)}: click more.")
+    if not (np.isfinite(x).all() and np.isfinite(X).all()):
+        raise EStopError("Some point pairs are not finite numbers: pick them again.")
+    width, height = (float(v) for v in image_size)
+    _check_spread(x, X, focal_px is None)
+    cx, cy = width / 2.0, height / 2.0
+    if focal_px is None:
+        f, R, t = _dlt(x, X, cx, cy)
+        params = _refine(x, X, cx, cy, np.r_[f, rotation_vectors(R[None])[0], t], free_focal=True)
+        f, R, t = params[0], rotation_matrices(params[None, 1:4])[0], params[4:7]
+    else:
+        f = float(focal_px)
+        R, t = _pnp(x, X, f, cx, cy, width, height)
+        params = _refine(x, X, cx, cy, np.r_[rotation_vectors(R[None])[0], t], free_focal=False, focal=f)
+        R, t = rotation_matrices(params[None, 0:3])[0], params[3:6]
+    if not f > 0:
+        raise EStopError("The pairs give no valid camera (negative focal length): check that they match.")
+    K = np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]])
+    depth = X @ R[2] + t[2]
+    if (depth <= 0).any():
+        raise EStopError(f"{int((depth <= 0).sum())} of the points would be behind the solved camera: "
+                         "some pairs do not match, pick them again.")
+    errors = np.linalg.norm(project(K, R, t, X) - x, axis=1)
+    return CameraSolution(K, R, t, float(np.sqrt(np.mean(errors ** 2))), errors)
+
+
+def _check_spread(x, X, free_focal):
+    s3 = np.linalg.svd(X - X.mean(axis=0), compute_uv=False)
+    s2 = np.linalg.svd(x - x.mean(axis=0), compute_uv=False)
+    if s3[0] == 0 or s3[1] < 0.02 * s3[0] or s2[0] == 0 or s2[1] < 0.02 * s2[0]:
+        raise EStopError("The points lie nearly on one line: spread the pairs over the character.")
+    if free_focal and s3[2] < 0.02 * s3[0]:
+        raise EStopError("With the focal length unknown the mesh points must not lie in one plane: "
+                         "add points off that plane, or give the focal length.")
+
+
+def _normaliser(points):
+    centre = points.mean(axis=0)
+    scale = np.sqrt(points.shape[1]) / np.mean(np.linalg.norm(points - centre, axis=1))
+    T = np.eye(points.shape[1] + 1)
+    T[:-1, :-1] *= scale
+    T[:-1, -1] = -scale * centre
+    return T
+
+
+def _dlt(x, X, cx, cy):
+    """Hartley-normalised direct linear transform, decomposed into focal length and pose."""
+    Tx, TX = _normaliser(x), _normaliser(X)
+    xn = (np.c_[x, np.ones(len(x))] @ Tx.T)
+    Xn = (np.c_[X, np.ones(len(X))] @ TX.T)
+    zero = np.zeros_like(Xn)
+    A = np.vstack([np.hstack([Xn, zero, -xn[:, :1] * Xn]), np.hstack([zero, Xn, -xn[:, 1:2] * Xn])])
+    P = np.linalg.inv(Tx) @ np.linalg.svd(A)[2][-1].reshape(3, 4) @ TX
+    if np.count_nonzero(np.c_[X, np.ones(len(X))] @ P[2] > 0) < len(X) / 2:
+        P = -P  # the sign that puts the points in front of the camera
+    K, R = rq(P[:, :3])
+    signs = np.diag(np.sign(np.diag(K)))
+    K, R = K @ signs, signs @ R
+    t = np.linalg.solve(K, P[:, 3])  # P = s K [R | t] for any scale s: t comes out unscaled
+    K = K / K[2, 2]
+    U, _, Vt = np.linalg.svd(R)
+    R = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+    f = 0.5 * (K[0, 0] + K[1, 1])
+    # The DLT's principal point is free; move the translation so the fixed centre fits best.
+    t = t + np.array([(K[0, 2] - cx) / f, (K[1, 2] - cy) / f, 0.0]) * (X @ R[2] + t[2]).mean()
+    return f, R, t
+
+
+def _pnp(x, X, f, cx, cy, width, height):
+    import pycolmap
+
+    camera = pycolmap.Camera(model="PINHOLE", width=int(round(width)), height=int(round(height)),
+                             params=[f, f, cx, cy])
+    options = pycolmap.AbsolutePoseEstimationOptions()
+    options.ransac.random_seed = 0
+    options.ransac.max_error = max(4.0, 0.01 * max(width, height))
+    result = pycolmap.estimate_and_refine_absolute_pose(x, X, camera, options)
+    if result is None:
+        raise EStopError("No camera fits these pairs with this focal length: check the pairs and the focal length.")
+    pose = result["cam_from_world"]
+    return np.asarray(pose.rotation.matrix()), np.asarray(pose.translation)
+
+
+def _refine(x, X, cx, cy, start, free_focal, focal=None):
+    """Levenberg-Marquardt on the pixel reprojection error (the maximum-likelihood fit for pixel noise)."""
+
+    def residuals(p):
+        f, r, t = (p[0], p[1:4], p[4:7]) if free_focal else (focal, p[0:3], p[3:6])
+        K = np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]])
+        return (project(K, rotation_matrices(r[None])[0], t, X) - x).ravel()
+
+    return least_squares(residuals, start, method="lm", x_scale="jac").x
+
+
+@dataclass
+class BlenderCamera:
+    matrix_world: np.ndarray  # (4, 4) camera to world, Blender's camera axes (-z forward, +y up)
+    lens: float  # mm
+    sensor_width: float  # mm, with sensor_fit 'HORIZONTAL'
+    shift_x: float  # fractions of the image width
+    shift_y: float
+    width: int  # render resolution
+    height: int
+
+
+def blender_camera(K, R, t, width, height, sensor_width=36.0):
+    """The Blender camera (pose, lens, sensor, shift, resolution) that sees what K [R | t] sees."""
+    K, R, t = (np.asarray(a, dtype=np.float64) for a in (K, R, t))
+    M = np.eye(4)
+    M[:3, :3] = R.T @ _FLIP
+    M[:3, 3] = -R.T @ t
+    return BlenderCamera(M, K[0, 0] * sensor_width / width, sensor_width,
+                         (width / 2.0 - K[0, 2]) / width, (K[1, 2] - height / 2.0) / width,
+                         int(width), int(height))
+
+
+def cv_camera(camera):
+    """(K, R, t) of a ``BlenderCamera``: the inverse of ``blender_camera``."""
+    f = camera.lens * camera.width / camera.sensor_width
+    cx = camera.width / 2.0 - camera.shift_x * camera.width
+    cy = camera.height / 2.0 + camera.shift_y * camera.width
+    K = np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]])
+    M = np.asarray(camera.matrix_world, dtype=np.float64)
+    R = (M[:3, :3] @ _FLIP).T
+    return K, R, -R @ M[:3, 3]
