@@ -1,0 +1,75 @@
+"""The compositor graph that lays the render over the original frames (plates).
+
+One builder, two branches: Blender 5.x keeps the graph in
+``scene.compositing_node_group`` (a CompositorNodeTree with a Group Output;
+Alpha Over has Background and Foreground), Blender 4.5 in ``scene.node_tree``
+(Composite node; Alpha Over has Fac, Image, Image). Nodes are found by name, so
+running it again updates the graph instead of adding to it.
+"""
+
+import bpy
+
+TREE_NAME = "EStop Compositing"
+
+
+def _node(tree, idname, name):
+    node = tree.nodes.get(name)
+    if node is None or node.bl_idname != idname:
+        node = tree.nodes.new(idname)
+        node.name = node.label = name
+    return node
+
+
+def _link(tree, output, target):
+    for link in list(target.links):
+        tree.links.remove(link)
+    tree.links.new(output, target)
+
+
+def _graph_5x(scene):
+    tree = scene.compositing_node_group
+    if tree is None:
+        tree = bpy.data.node_groups.get(TREE_NAME) or bpy.data.node_groups.new(TREE_NAME, 'CompositorNodeTree')
+        scene.compositing_node_group = tree
+    if not any(getattr(item, "in_out", None) == 'OUTPUT' for item in tree.interface.items_tree):
+        tree.interface.new_socket("Image", in_out='OUTPUT', socket_type='NodeSocketColor')
+    over = _node(tree, 'CompositorNodeAlphaOver', "EStop Alpha Over")
+    output = _node(tree, 'NodeGroupOutput', "EStop Output")
+    return tree, over.inputs["Background"], over.inputs["Foreground"], over.outputs[0], output.inputs[0]
+
+
+def _graph_45(scene):
+    scene.use_nodes = True
+    tree = scene.node_tree
+    over = _node(tree, 'CompositorNodeAlphaOver', "EStop Alpha Over")
+    composite = next((n for n in tree.nodes if n.bl_idname == 'CompositorNodeComposite'), None)
+    if composite is None:
+        composite = tree.nodes.new('CompositorNodeComposite')
+    return tree, over.inputs[1], over.inputs[2], over.outputs[0], composite.inputs["Image"]
+
+
+def render_over_plate(scene, plate, sequence_length=1):
+    """Render settings and compositor graph: the render (transparent film) over ``plate``.
+
+    ``plate`` is a bpy image; with ``sequence_length`` > 1 it is played as an
+    image sequence from the scene's first frame.
+    """
+    render = scene.render
+    render.film_transparent = True
+    scene.view_settings.view_transform = 'Standard'  # the plate's colours come out as they went in
+    render.resolution_x, render.resolution_y = plate.size
+    render.resolution_percentage = 100
+    tree, background, foreground, result, output = (_graph_5x if hasattr(scene, "compositing_node_group")
+                                                     else _graph_45)(scene)
+    image = _node(tree, 'CompositorNodeImage', "EStop Plate")
+    image.image = plate
+    if sequence_length > 1:
+        plate.source = 'SEQUENCE'
+        image.frame_duration = sequence_length
+        image.frame_start = scene.frame_start
+    layers = _node(tree, 'CompositorNodeRLayers', "EStop Render Layers")
+    layers.scene = scene
+    _link(tree, image.outputs["Image"], background)
+    _link(tree, layers.outputs["Image"], foreground)
+    _link(tree, result, output)
+    return tree

@@ -1,0 +1,78 @@
+"""Compositing the render over the original frame, in Blender 5.x and 4.5 alike."""
+
+import bpy
+import numpy as np
+import pytest
+from mathutils import Vector
+
+PLATE = (0.2, 0.5, 0.8)
+
+
+def write_plate(path, size=(64, 48)):
+    image = bpy.data.images.new("plate", *size, alpha=False)
+    image.pixels.foreach_set(np.tile([*PLATE, 1.0], size[0] * size[1]).astype(np.float32))
+    image.filepath_raw = str(path)
+    image.file_format = 'PNG'
+    image.save()
+    bpy.data.images.remove(image)
+
+
+def pixels(path):
+    image = bpy.data.images.load(str(path))
+    values = np.empty(image.size[0] * image.size[1] * 4, dtype=np.float32)
+    image.pixels.foreach_get(values)
+    return values.reshape(image.size[1], image.size[0], 4)
+
+
+def test_render_over_the_plate(tmp_path):
+    write_plate(tmp_path / "frame_0001.png")
+    scene = bpy.context.scene
+    mesh = bpy.data.meshes.new("Box")
+    mesh.from_pydata([(x, y, z) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], [],
+                     [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)])
+    scene.collection.objects.link(bpy.data.objects.new("Box", mesh))
+    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(camera)
+    camera.location = (0.0, -8.0, 0.0)
+    camera.rotation_euler = (Vector((0, 0, 0)) - camera.location).to_track_quat('-Z', 'Y').to_euler()
+    scene.camera = camera
+    scene.render.engine = 'BLENDER_WORKBENCH'
+    scene.render.image_settings.file_format = 'PNG'
+
+    assert bpy.ops.estopmotion.setup_compositing(plate=str(tmp_path / "frame_0001.png")) == {'FINISHED'}
+    assert (scene.render.resolution_x, scene.render.resolution_y) == (64, 48)
+    assert scene.render.film_transparent and scene.view_settings.view_transform == 'Standard'
+    tree = scene.compositing_node_group if hasattr(scene, "compositing_node_group") else scene.node_tree
+    count = len(tree.nodes)
+    bpy.ops.estopmotion.setup_compositing(plate=str(tmp_path / "frame_0001.png"))
+    assert len(tree.nodes) == count  # updated, not duplicated
+
+    scene.render.filepath = str(tmp_path / "out.png")
+    bpy.ops.render.render(write_still=True)
+    out = pixels(tmp_path / "out.png")
+    corner, centre = out[2, 2, :3], out[24, 32, :3]
+    assert np.abs(corner - PLATE).max() < 2.5 / 255  # the plate shows where there is no object
+    assert np.abs(centre - PLATE).max() > 0.1  # the object covers it
+
+
+def test_missing_frame_is_reported_and_nothing_changes(tmp_path):
+    scene = bpy.context.scene
+    before = (scene.render.film_transparent, scene.render.resolution_x)
+    with pytest.raises(RuntimeError, match="There is no frame at"):
+        bpy.ops.estopmotion.setup_compositing(plate=str(tmp_path / "nope.png"))
+    assert (scene.render.film_transparent, scene.render.resolution_x) == before
+
+
+def test_a_numbered_sequence_plays_from_the_first_frame(tmp_path):
+    from core.frames import sequence_files
+
+    for i in (7, 8, 9):
+        write_plate(tmp_path / f"shot_{i:03d}.png")
+    write_plate(tmp_path / "shot_011.png")  # after a gap: not part of the run
+    assert [p[-12:] for p in sequence_files(str(tmp_path / "shot_007.png"))] == \
+        ["shot_007.png", "shot_008.png", "shot_009.png"]
+    bpy.ops.estopmotion.setup_compositing(plate=str(tmp_path / "shot_007.png"))
+    scene = bpy.context.scene
+    tree = scene.compositing_node_group if hasattr(scene, "compositing_node_group") else scene.node_tree
+    node = tree.nodes["EStop Plate"]
+    assert node.image.source == 'SEQUENCE' and node.frame_duration == 3 and node.frame_start == scene.frame_start
