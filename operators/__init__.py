@@ -1,4 +1,4 @@
-from . import chain, compositing, interpolate, landmarks, pick_landmarks, register
+from . import chain, compositing, export_game, interpolate, landmarks, pick_landmarks, register
 
 CLASSES = (*interpolate.CLASSES, *landmarks.CLASSES, *pick_landmarks.CLASSES, *register.CLASSES, *chain.CLASSES,
-           *compositing.CLASSES)
+           *compositing.CLASSES, *export_game.CLASSES)
