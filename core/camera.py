@@ -180,3 +180,26 @@ def cv_camera(camera):
     M = np.asarray(camera.matrix_world, dtype=np.float64)
     R = (M[:3, :3] @ _FLIP).T
     return K, R, -R @ M[:3, 3]
+
+
+def read_middlebury_cameras(path):
+    """Cameras of a Middlebury ``*_par.txt``: one dict per image with K, R, t (x_cam = R X + t) and path."""
+    import os
+
+    folder = os.path.dirname(os.path.abspath(path))
+    try:
+        with open(path, encoding="utf-8") as f:
+            lines = [line.split() for line in f if line.strip()]
+    except OSError as error:
+        raise EStopError(f"Cannot read cameras from '{path}': {error.strerror}.") from error
+    cameras = []
+    for number, fields in enumerate(lines[1:], start=2):
+        if len(fields) != 22:
+            raise EStopError(f"'{path}' line {number} has {len(fields)} fields, not 22 "
+                             "(image name, K row by row, R row by row, t): is it a Middlebury _par.txt file?")
+        values = np.array(fields[1:], dtype=np.float64)
+        cameras.append({"K": values[:9].reshape(3, 3), "R": values[9:18].reshape(3, 3), "t": values[18:21],
+                        "path": os.path.join(folder, fields[0])})
+    if not lines or int(lines[0][0]) != len(cameras):
+        raise EStopError(f"'{path}' announces {lines[0][0] if lines else 0} cameras but lists {len(cameras)}.")
+    return cameras

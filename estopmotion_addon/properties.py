@@ -57,6 +57,14 @@ class EStopSceneState(bpy.types.PropertyGroup):
     landmark_target: bpy.props.PointerProperty(type=bpy.types.Object, poll=_is_mesh,
                                                description="The mesh the landmarks' target vertices belong to")
     landmark_warnings: bpy.props.StringProperty(description="What to fix about the landmarks, one per line")
+    export_format: bpy.props.EnumProperty(
+        name="Format", default='GLB',
+        items=[('GLB', "glTF binary", "Morph targets and a STEP animation of their weights"),
+               ('FBX', "FBX", "Blend shapes with their animation"),
+               ('OBJ', "OBJ sequence", "One mesh file per frame")],
+    )
+    export_fps: bpy.props.IntProperty(name="Frame Rate", default=12, min=1, max=240,
+                                      description="Frames per second of the export (stop motion: often 12)")
     # Last runs, shown in the panels.
     last_registration: bpy.props.StringProperty(description="Source and target of the last registration")
     last_registration_rmse: bpy.props.FloatProperty(description="RMS distance to the target, scene units")

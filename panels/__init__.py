@@ -1,3 +1,3 @@
-from . import inbetweens, registration, shot
+from . import inbetweens, output, registration, shot
 
-CLASSES = (*inbetweens.CLASSES, *registration.CLASSES, *shot.CLASSES)
+CLASSES = (*inbetweens.CLASSES, *registration.CLASSES, *shot.CLASSES, *output.CLASSES)
