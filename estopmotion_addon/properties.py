@@ -1,6 +1,13 @@
 import bpy
 
 
+EXPORT_FORMATS = [
+    ('GLB', "glTF binary", "Morph targets and a STEP animation of their weights (game engines)"),
+    ('FBX', "FBX", "Blend shapes with their animation baked"),
+    ('OBJ', "OBJ sequence", "One mesh file per frame (the paper's route)"),
+]
+
+
 def _is_mesh(_self, obj):
     return obj.type == 'MESH'
 
@@ -57,12 +64,7 @@ class EStopSceneState(bpy.types.PropertyGroup):
     landmark_target: bpy.props.PointerProperty(type=bpy.types.Object, poll=_is_mesh,
                                                description="The mesh the landmarks' target vertices belong to")
     landmark_warnings: bpy.props.StringProperty(description="What to fix about the landmarks, one per line")
-    export_format: bpy.props.EnumProperty(
-        name="Format", default='GLB',
-        items=[('GLB', "glTF binary", "Morph targets and a STEP animation of their weights"),
-               ('FBX', "FBX", "Blend shapes with their animation"),
-               ('OBJ', "OBJ sequence", "One mesh file per frame")],
-    )
+    export_format: bpy.props.EnumProperty(name="Format", default='GLB', items=EXPORT_FORMATS)
     export_fps: bpy.props.IntProperty(name="Frame Rate", default=12, min=1, max=240,
                                       description="Frames per second of the export (stop motion: often 12)")
     # Last runs, shown in the panels.

@@ -3,13 +3,9 @@ import os
 import bpy
 
 from ..core.errors import EStopError
+from ..estopmotion_addon.properties import EXPORT_FORMATS
 from .base import EStopOperator
 
-FORMATS = [
-    ('GLB', "glTF binary", "Morph targets and a STEP animation of their weights (game engines)"),
-    ('FBX', "FBX", "Blend shapes with their animation baked"),
-    ('OBJ', "OBJ sequence", "One mesh file per frame (the paper's route)"),
-]
 EXTENSIONS = {'GLB': ".glb", 'FBX': ".fbx", 'OBJ': ".obj"}
 
 
@@ -21,7 +17,7 @@ class ESTOPMOTION_OT_export_game(EStopOperator, bpy.types.Operator):
     bl_options = {'REGISTER'}
 
     filepath: bpy.props.StringProperty(subtype='FILE_PATH')
-    format: bpy.props.EnumProperty(name="Format", items=FORMATS, default='GLB')
+    format: bpy.props.EnumProperty(name="Format", items=EXPORT_FORMATS, default='GLB')
     fps: bpy.props.IntProperty(name="Frame Rate", default=0, min=0, max=240,
                                description="Frames per second of the export; 0 keeps the scene's")
 
