@@ -20,6 +20,15 @@ class EStopLandmark(bpy.types.PropertyGroup):
     target_index: bpy.props.IntProperty(name="Target Vertex", min=0)
 
 
+class EStopImagePoint(bpy.types.PropertyGroup):
+    """A point clicked on the original frame (pixels from its top-left corner) and the mesh vertex it shows."""
+
+    u: bpy.props.FloatProperty(name="x (px)")
+    v: bpy.props.FloatProperty(name="y (px)")
+    vertex: bpy.props.IntProperty(name="Vertex", min=0)
+    error_px: bpy.props.FloatProperty(name="Reprojection Error (px)", description="After the last alignment")
+
+
 class EStopKeyPose(bpy.types.PropertyGroup):
     """One key pose of the shot, in playing order."""
 
@@ -55,6 +64,11 @@ class EStopSceneState(bpy.types.PropertyGroup):
         name="Frames per Pose", default=1, min=1, max=100,
         description="1: on ones, 2: on twos, and so on",
     )
+    image_points: bpy.props.CollectionProperty(type=EStopImagePoint)
+    image_point_index: bpy.props.IntProperty(name="Active Image Point")
+    alignment_mesh: bpy.props.PointerProperty(type=bpy.types.Object, poll=_is_mesh,
+                                              description="The mesh whose vertices the image points show")
+    last_alignment_rms: bpy.props.FloatProperty(description="RMS reprojection error of the last alignment, pixels")
     key_poses: bpy.props.CollectionProperty(type=EStopKeyPose)
     key_pose_index: bpy.props.IntProperty(name="Active Key Pose")
     landmarks: bpy.props.CollectionProperty(type=EStopLandmark)
@@ -78,4 +92,4 @@ class EStopSceneState(bpy.types.PropertyGroup):
     last_has_volume: bpy.props.BoolProperty(description="The mesh is closed, so its volume is defined")
 
 
-CLASSES = (EStopLandmark, EStopKeyPose, EStopSceneState)
+CLASSES = (EStopLandmark, EStopImagePoint, EStopKeyPose, EStopSceneState)

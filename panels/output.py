@@ -12,6 +12,14 @@ class ESTOPMOTION_PT_output(EStopPanel, bpy.types.Panel):
         layout = self.layout
         state = context.scene.estopmotion
         layout.operator("estopmotion.add_cameras", icon='CAMERA_DATA')
+        box = layout.box()
+        box.label(text=f"Align camera to a frame: {len(state.image_points)} image points (6+)")
+        for i, point in enumerate(state.image_points):
+            box.label(text=f"{i + 1}. ({point.u:.0f}, {point.v:.0f}) -> vertex {point.vertex}: {point.error_px:.2f} px")
+        row = box.row()
+        row.operator("estopmotion.align_camera", icon='VIEW_CAMERA')
+        if state.last_alignment_rms:
+            row.label(text=f"{state.last_alignment_rms:.2f} px RMS")
         layout.operator("estopmotion.setup_compositing", icon='NODE_COMPOSITING')
         col = layout.column(align=True)
         col.prop(state, "export_format", text="")

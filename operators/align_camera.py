@@ -1,0 +1,86 @@
+"""The camera-alignment helper: image points on an original frame, paired with mesh vertices, solve the camera."""
+
+import bpy
+import numpy as np
+from mathutils import Matrix
+
+from ..core.camera import blender_camera, solve_camera
+from ..core.errors import EStopError
+from ..estopmotion_addon import mesh_bridge
+from .base import EStopOperator
+
+
+class ESTOPMOTION_OT_add_image_point(EStopOperator, bpy.types.Operator):
+    """Pair a point of the original frame (pixels from its top-left corner) with a vertex of the mesh"""
+
+    bl_idname = "estopmotion.add_image_point"
+    bl_label = "Add Image Point"
+
+    u: bpy.props.FloatProperty(name="x (px)")
+    v: bpy.props.FloatProperty(name="y (px)")
+    vertex: bpy.props.IntProperty(name="Vertex", min=0)
+
+    def run(self, context):
+        state = context.scene.estopmotion
+        obj = context.active_object
+        if obj is not None and obj.type == 'MESH':
+            state.alignment_mesh = obj
+        if state.alignment_mesh is None:
+            raise EStopError("Make the mesh the frame shows the active object first.")
+        if self.vertex >= len(state.alignment_mesh.data.vertices):
+            raise EStopError(f"'{state.alignment_mesh.name}' has no vertex {self.vertex}.")
+        point = state.image_points.add()
+        point.u, point.v, point.vertex = self.u, self.v, self.vertex
+        state.image_point_index = len(state.image_points) - 1
+
+
+class ESTOPMOTION_OT_align_camera(EStopOperator, bpy.types.Operator):
+    """Solve the scene camera's pose (and focal length) from the image points, so the mesh lines up with the frame"""
+
+    bl_idname = "estopmotion.align_camera"
+    bl_label = "Align Camera"
+
+    focal_px: bpy.props.FloatProperty(name="Focal Length (px)", default=0.0, min=0.0,
+                                      description="Known focal length in pixels; 0 solves it too")
+
+    def run(self, context):
+        scene, state = context.scene, context.scene.estopmotion
+        camera = scene.camera
+        if camera is None or camera.type != 'CAMERA':
+            raise EStopError("The scene has no camera: add one (it will be moved onto the frame's viewpoint).")
+        if state.alignment_mesh is None:
+            raise EStopError("No image points yet: pair at least 6 points of the frame with mesh vertices.")
+        width, height = _frame_size(scene, camera)
+        V = mesh_bridge.vertex_array(state.alignment_mesh, "mesh")
+        M = np.array(state.alignment_mesh.matrix_world)
+        points = list(state.image_points)
+        X = (V @ M[:3, :3].T + M[:3, 3])[[p.vertex for p in points]]
+        x = np.array([(p.u, p.v) for p in points])
+        solution = solve_camera(x, X, (width, height), self.focal_px or None)
+
+        spec = blender_camera(solution.K, solution.R, solution.t, width, height)
+        data = camera.data
+        data.type, data.sensor_fit = 'PERSP', 'HORIZONTAL'
+        data.lens, data.sensor_width = spec.lens, spec.sensor_width
+        data.shift_x, data.shift_y = spec.shift_x, spec.shift_y
+        camera.matrix_world = Matrix(spec.matrix_world.tolist())
+        for point, error in zip(points, solution.errors_px):
+            point.error_px = float(error)
+        state.last_alignment_rms = solution.rms_px
+        self.report({'INFO'}, f"Camera aligned: {solution.rms_px:.2f} px RMS over {len(points)} points, "
+                              f"focal length {solution.focal_px:.0f} px")
+
+
+def _frame_size(scene, camera):
+    """The original frame's size: the camera's background image, which must match the render size."""
+    render = (scene.render.resolution_x, scene.render.resolution_y)
+    backgrounds = [b.image for b in camera.data.background_images if b.image is not None]
+    if backgrounds:
+        size = tuple(backgrounds[0].size)
+        if size != render:
+            raise EStopError(f"The frame is {size[0]}x{size[1]} but the render is {render[0]}x{render[1]}: "
+                             "set the render resolution to the frame's size.")
+    return render
+
+
+CLASSES = (ESTOPMOTION_OT_add_image_point, ESTOPMOTION_OT_align_camera)
