@@ -64,6 +64,11 @@ class EStopSceneState(bpy.types.PropertyGroup):
         name="Frames per Pose", default=1, min=1, max=100,
         description="1: on ones, 2: on twos, and so on",
     )
+    key_hold: bpy.props.IntProperty(name="Key Pose Hold", default=0, min=0, max=1000,
+                                    description="Frames each key pose is held; 0: like the in-betweens")
+    boil: bpy.props.FloatProperty(name="Boil", default=0.0, min=0.0, max=0.05, precision=4, step=0.01,
+                                  description="Hand-made jitter per frame, as a fraction of the object's size")
+    boil_seed: bpy.props.IntProperty(name="Boil Seed", default=0, min=0)
     image_points: bpy.props.CollectionProperty(type=EStopImagePoint)
     image_point_index: bpy.props.IntProperty(name="Active Image Point")
     alignment_mesh: bpy.props.PointerProperty(type=bpy.types.Object, poll=_is_mesh,

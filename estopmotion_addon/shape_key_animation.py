@@ -3,7 +3,7 @@
 import numpy as np
 from bpy_extras import anim_utils
 
-from ..core.timing import stepped_keyframes
+from ..core.timing import boil_values, stepped_keyframes
 from . import mesh_bridge
 
 
@@ -44,22 +44,35 @@ def key_values_stepped(key, keyframes_by_name):
         curve.update()
 
 
-def write_stepped_poses(scene, obj, named_positions, is_own_key, frame_start=None, frame_step=1):
+def write_stepped_poses(scene, obj, named_positions, is_own_key, frame_start=None, frame_step=1, holds=None,
+                        boil=None):
     """Replaces the operator's own shape keys on ``obj`` by ``named_positions`` (in order).
 
     With a ``frame_start``, keys them for stepped playback: the rest shape on
-    ``frame_start``, then each pose in turn for ``frame_step`` frames; the scene's
-    frame range grows to fit. The timing is computed before anything is written.
+    ``frame_start``, then each pose in turn for ``frame_step`` frames (or its
+    entry of ``holds``, rest shape first); the scene's frame range grows to fit.
+    ``boil`` = (name, displacement, seed) adds that shape key, keyed to a
+    new seeded weight every frame. The timing is computed before anything is written.
     """
     names = [name for name, _ in named_positions]
     if frame_start is not None:
-        keys, last_frame = stepped_keyframes(len(names) + 1, frame_start, frame_step)
+        keys, last_frame = stepped_keyframes(len(names) + 1, frame_start, frame_step, holds)
     removed = mesh_bridge.remove_shape_keys(obj, is_own_key)
+    if boil is not None:
+        boil_name, displacement, seed = boil
+        basis = mesh_bridge.vertex_array(obj)
+        named_positions = list(named_positions) + [(boil_name, basis + displacement)]
     mesh_bridge.write_shape_keys(obj, named_positions)
     key = obj.data.shape_keys
-    remove_value_curves(key, set(removed) | set(names))
+    if boil is not None:
+        key.key_blocks[boil_name].slider_min = -1.0  # the jitter swells and dents
+    remove_value_curves(key, set(removed) | {name for name, _ in named_positions})
     if frame_start is not None:
-        key_values_stepped(key, dict(zip(names, keys)))
+        frames = dict(zip(names, keys))
+        if boil is not None:
+            values = boil_values(last_frame - frame_start + 1, seed)
+            frames[boil_name] = list(zip(range(frame_start, last_frame + 1), values.tolist()))
+        key_values_stepped(key, frames)
         scene.frame_start = min(scene.frame_start, frame_start)
         scene.frame_end = max(scene.frame_end, last_frame)
         scene.frame_set(scene.frame_current)

@@ -9,8 +9,13 @@ from ..core.landmarks import load_landmarks
 from ..core.nricp import register_nricp
 from ..estopmotion_addon import mesh_bridge, shape_key_animation
 from .base import EStopOperator, remove_active_item
-from .interpolate import inbetween_key_name, is_own_key
+from .interpolate import boil_of, inbetween_key_name, is_own_key
 from .job_operator import JobOperator
+
+
+def is_key_pose_name(name):
+    """Key poses sit at whole shot times: "EStop 2.000"."""
+    return name.endswith(".000")
 
 
 class ESTOPMOTION_OT_add_key_pose(EStopOperator, bpy.types.Operator):
@@ -60,6 +65,11 @@ class ESTOPMOTION_OT_register_chain(JobOperator, bpy.types.Operator):
     keyframe: bpy.props.BoolProperty(name="Keyframe", default=True)
     frame_start: bpy.props.IntProperty(name="Start Frame", default=1)
     frame_step: bpy.props.IntProperty(name="Frames per Pose", default=1, min=1, max=100)
+    key_hold: bpy.props.IntProperty(name="Key Pose Hold", default=0, min=0, max=1000,
+                                    description="Frames each key pose is held; 0: like the in-betweens")
+    boil: bpy.props.FloatProperty(name="Boil", default=0.0, min=0.0, max=0.05, precision=4,
+                                  description="Hand-made jitter per frame, as a fraction of the object's size")
+    boil_seed: bpy.props.IntProperty(name="Boil Seed", default=0, min=0)
 
     def prepare(self, context):
         poses = list(context.scene.estopmotion.key_poses)
@@ -101,9 +111,13 @@ class ESTOPMOTION_OT_register_chain(JobOperator, bpy.types.Operator):
                 named.append((inbetween_key_name(k + 1), keys[k + 1]))
             return named
 
+        hold = self.key_hold or None
+        boil = boil_of(self, Vs, Fs)
+
         def finish(context, named):
+            holds = [hold] + [hold if is_key_pose_name(name) else None for name, _ in named]
             shape_key_animation.write_stepped_poses(context.scene, bpy.data.objects[base_name], named, is_own_key,
-                                                    frame_start, frame_step)
+                                                    frame_start, frame_step, holds, boil)
             self.report({'INFO'}, f"Shot on '{base_name}': {len(targets) + 1} key poses, {len(named)} shape keys")
             return {'FINISHED'}
 

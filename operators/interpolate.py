@@ -6,12 +6,14 @@ import numpy as np
 from ..core.arap import ArapInterpolator, linear_interpolate
 from ..core.errors import EStopError
 from ..core.metrics import distortion_report
+from ..core.timing import boil_displacement
 from ..estopmotion_addon import mesh_bridge, shape_key_animation
 from .base import EStopOperator
 from .pairing import source_and_target
 
 TARGET_KEY = "EStop target"
-_OWN_KEY = re.compile(r"EStop (\d+\.\d{3}|target)")
+_OWN_KEY = re.compile(r"EStop (\d+\.\d{3}|target|boil)")
+BOIL_KEY = "EStop boil"
 
 
 def inbetween_key_name(t):
@@ -22,6 +24,14 @@ def inbetween_key_name(t):
 def is_own_key(name):
     """Keys this operator writes (and replaces on a rerun); never the user's, nor other steps' keys."""
     return _OWN_KEY.fullmatch(name) is not None
+
+
+def boil_of(operator, V, F):
+    """(key name, displacement, seed) for ``write_stepped_poses``, or None without boil."""
+    if not (operator.boil > 0 and operator.keyframe):
+        return None
+    size = float(np.linalg.norm(np.ptp(V, axis=0)))
+    return BOIL_KEY, boil_displacement(V, F, operator.boil * size, operator.boil_seed), operator.boil_seed
 
 
 class ESTOPMOTION_OT_interpolate(EStopOperator, bpy.types.Operator):
@@ -46,6 +56,11 @@ class ESTOPMOTION_OT_interpolate(EStopOperator, bpy.types.Operator):
     keyframe: bpy.props.BoolProperty(name="Keyframe", default=True, description="Key the poses for stepped playback")
     frame_start: bpy.props.IntProperty(name="Start Frame", default=1, description="Frame that shows the source pose")
     frame_step: bpy.props.IntProperty(name="Frames per Pose", default=1, min=1, max=100)
+    key_hold: bpy.props.IntProperty(name="Key Pose Hold", default=0, min=0, max=1000,
+                                    description="Frames the two key poses are held; 0: like the in-betweens")
+    boil: bpy.props.FloatProperty(name="Boil", default=0.0, min=0.0, max=0.05, precision=4,
+                                  description="Hand-made jitter per frame, as a fraction of the object's size")
+    boil_seed: bpy.props.IntProperty(name="Boil Seed", default=0, min=0)
 
     @classmethod
     def poll(cls, context):
@@ -78,9 +93,11 @@ class ESTOPMOTION_OT_interpolate(EStopOperator, bpy.types.Operator):
         report = distortion_report(frames, ts, V0, V1, F, edge_lengths=False)
         names = [inbetween_key_name(t) for t in ts] + [TARGET_KEY]
         scene = context.scene
+        hold = self.key_hold or None
         shape_key_animation.write_stepped_poses(
             scene, source, list(zip(names, [*frames, V1])), is_own_key,
-            self.frame_start if self.keyframe else None, self.frame_step)
+            self.frame_start if self.keyframe else None, self.frame_step,
+            holds=[hold] + [None] * self.steps + [hold], boil=boil_of(self, V0, F))
 
         state = scene.estopmotion
         state.last_source = source.name

@@ -23,12 +23,19 @@ class ESTOPMOTION_PT_inbetweens(EStopPanel, bpy.types.Panel):
         sub = row.row(align=True)
         sub.active = state.keyframe
         sub.prop(state, "frame_step", text="Frames")
+        sub = layout.column(align=True)
+        sub.active = state.keyframe
+        sub.prop(state, "key_hold")
+        row = sub.row(align=True)
+        row.prop(state, "boil")
+        row.prop(state, "boil_seed", text="Seed")
         op = layout.operator("estopmotion.interpolate", icon='SHAPEKEY_DATA')
         op.target = state.target.name if state.target else ""
         op.steps = state.steps
         op.method = state.method
         op.keyframe = state.keyframe
         op.frame_step = state.frame_step
+        op.key_hold, op.boil, op.boil_seed = state.key_hold, state.boil, state.boil_seed
         if state.last_source:
             box = layout.box()
             box.label(text=f"Last: {state.last_source} ({state.last_method})")

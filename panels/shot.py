@@ -30,6 +30,7 @@ class ESTOPMOTION_PT_shot(EStopPanel, bpy.types.Panel):
         op.steps = state.steps
         op.frame_step = state.frame_step
         op.keyframe = state.keyframe
+        op.key_hold, op.boil, op.boil_seed = state.key_hold, state.boil, state.boil_seed
 
 
 CLASSES = (ESTOPMOTION_UL_key_poses, ESTOPMOTION_PT_shot)

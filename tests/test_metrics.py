@@ -38,3 +38,20 @@ def test_report_on_open_mesh_has_no_volume():
     assert report.volume is None and report.volume_stats is None
     assert np.isclose(report.area[0], 1.21 - 1)
     assert np.isclose(report.edge_length[0], 0.1)
+
+
+def test_holds_and_boil():
+    from core.procedural import tentacle_character
+    from core.timing import boil_displacement, boil_values, stepped_keyframes
+
+    keys, last = stepped_keyframes(4, 1, 2, holds=[6, None, None, 4])  # hold the key poses longer
+    assert keys[0] == [(1, 0.0), (7, 1.0), (9, 0.0)] and keys[2][1] == (11, 1.0) and last == 14
+    V, _, F = tentacle_character(0.0, rings=20, segments=10)
+    a, b = boil_displacement(V, F, 0.01, seed=3), boil_displacement(V, F, 0.01, seed=3)
+    assert np.array_equal(a, b) and np.isclose(np.linalg.norm(a, axis=1).max(), 0.01)
+    edges = igl.edges(F)
+    # smooth: neighbours move alike (independent offsets would differ by about 1.4x their size)
+    assert np.linalg.norm(a[edges[:, 0]] - a[edges[:, 1]], axis=1).mean() < 0.35 * np.linalg.norm(a, axis=1).mean()
+    values = boil_values(50, seed=3)
+    assert np.array_equal(values, boil_values(50, seed=3)) and values.min() >= -1 and values.max() <= 1
+    assert not np.array_equal(values, boil_values(50, seed=4))

@@ -189,3 +189,31 @@ def test_meshes_without_faces_are_refused_cleanly():
     with pytest.raises(RuntimeError, match="has no faces"):
         bpy.ops.estopmotion.interpolate()
     assert source.data.shape_keys is None and len(bpy.data.actions) == 0
+
+
+def test_key_pose_holds_and_boil(pair):
+    source, _, (V0, _, _) = pair
+    bpy.context.scene.frame_end = 1
+    bpy.ops.estopmotion.interpolate(steps=2, frame_start=1, frame_step=1, key_hold=3, boil=0.004, boil_seed=7)
+    shown = [visible_pose_ignoring(source, f, "EStop boil") for f in range(1, 10)]
+    assert shown == [[], [], [], ["EStop 0.333"], ["EStop 0.667"], ["EStop target"], ["EStop target"],
+                     ["EStop target"], ["EStop target"]]
+    assert bpy.context.scene.frame_end == 8
+    boil = source.data.shape_keys.key_blocks["EStop boil"]
+    offset = np.linalg.norm(shape_key_positions(source, "EStop boil") - V0, axis=1).max()
+    assert np.isclose(offset, 0.004 * np.linalg.norm(np.ptp(V0, axis=0)), rtol=1e-4)
+    weights = []
+    for f in range(1, 9):
+        bpy.context.scene.frame_set(f)
+        weights.append(round(boil.value, 6))
+    assert len(set(weights)) == 8 and all(-1 <= w <= 1 for w in weights)  # a new jitter every frame
+    # the same seed gives the same boil; the keys are replaced, not added to
+    bpy.ops.estopmotion.interpolate(steps=2, frame_start=1, key_hold=3, boil=0.004, boil_seed=7)
+    assert [b.name for b in source.data.shape_keys.key_blocks].count("EStop boil") == 1
+    bpy.context.scene.frame_set(1)
+    assert round(source.data.shape_keys.key_blocks["EStop boil"].value, 6) == weights[0]
+
+
+def visible_pose_ignoring(obj, frame, ignored):
+    bpy.context.scene.frame_set(frame)
+    return [b.name for b in obj.data.shape_keys.key_blocks if b.name not in ("Basis", ignored) and b.value == 1.0]
