@@ -9,7 +9,7 @@ from ..core.landmarks import load_landmarks
 from ..core.nricp import register_nricp
 from ..estopmotion_addon import mesh_bridge, shape_key_animation
 from .base import EStopOperator, remove_active_item
-from .interpolate import boil_of, inbetween_key_name, is_own_key
+from .interpolate import StepTiming, boil_of, inbetween_key_name, is_own_key
 from .job_operator import JobOperator
 
 
@@ -54,7 +54,7 @@ class ESTOPMOTION_OT_remove_key_pose(EStopOperator, bpy.types.Operator):
         remove_active_item(context.scene.estopmotion, "key_poses", "key_pose_index", "key pose")
 
 
-class ESTOPMOTION_OT_register_chain(JobOperator, bpy.types.Operator):
+class ESTOPMOTION_OT_register_chain(StepTiming, JobOperator, bpy.types.Operator):
     """Register the first key pose onto each of the others, then make the in-betweens of the whole shot on the first"""
 
     bl_idname = "estopmotion.register_chain"
@@ -62,14 +62,6 @@ class ESTOPMOTION_OT_register_chain(JobOperator, bpy.types.Operator):
 
     steps: bpy.props.IntProperty(name="In-betweens", default=5, min=0, max=99,
                                  description="In-betweens between consecutive key poses")
-    keyframe: bpy.props.BoolProperty(name="Keyframe", default=True)
-    frame_start: bpy.props.IntProperty(name="Start Frame", default=1)
-    frame_step: bpy.props.IntProperty(name="Frames per Pose", default=1, min=1, max=100)
-    key_hold: bpy.props.IntProperty(name="Key Pose Hold", default=0, min=0, max=1000,
-                                    description="Frames each key pose is held; 0: like the in-betweens")
-    boil: bpy.props.FloatProperty(name="Boil", default=0.0, min=0.0, max=0.05, precision=4,
-                                  description="Hand-made jitter per frame, as a fraction of the object's size")
-    boil_seed: bpy.props.IntProperty(name="Boil Seed", default=0, min=0)
 
     def prepare(self, context):
         poses = list(context.scene.estopmotion.key_poses)

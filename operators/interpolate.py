@@ -34,7 +34,21 @@ def boil_of(operator, V, F):
     return BOIL_KEY, boil_displacement(V, F, operator.boil * size, operator.boil_seed), operator.boil_seed
 
 
-class ESTOPMOTION_OT_interpolate(EStopOperator, bpy.types.Operator):
+class StepTiming:
+    """Timing properties shared by the operators that key poses for stepped playback."""
+
+    keyframe: bpy.props.BoolProperty(name="Keyframe", default=True, description="Key the poses for stepped playback")
+    frame_start: bpy.props.IntProperty(name="Start Frame", default=1, description="Frame that shows the first pose")
+    frame_step: bpy.props.IntProperty(name="Frames per Pose", default=1, min=1, max=100,
+                                      description="1: on ones, 2: on twos, and so on")
+    key_hold: bpy.props.IntProperty(name="Key Pose Hold", default=0, min=0, max=1000,
+                                    description="Frames each key pose is held; 0: like the in-betweens")
+    boil: bpy.props.FloatProperty(name="Boil", default=0.0, min=0.0, max=0.05, precision=4,
+                                  description="Hand-made jitter per frame, as a fraction of the object's size")
+    boil_seed: bpy.props.IntProperty(name="Boil Seed", default=0, min=0)
+
+
+class ESTOPMOTION_OT_interpolate(StepTiming, EStopOperator, bpy.types.Operator):
     """Generate in-between poses from the active mesh to the target as shape keys"""
 
     bl_idname = "estopmotion.interpolate"
@@ -53,14 +67,6 @@ class ESTOPMOTION_OT_interpolate(EStopOperator, bpy.types.Operator):
         items=[('ARAP', "As-rigid-as-possible", "Interpolate rotations and stretches per triangle"),
                ('LINEAR', "Linear", "Interpolate each vertex along a straight line")],
     )
-    keyframe: bpy.props.BoolProperty(name="Keyframe", default=True, description="Key the poses for stepped playback")
-    frame_start: bpy.props.IntProperty(name="Start Frame", default=1, description="Frame that shows the source pose")
-    frame_step: bpy.props.IntProperty(name="Frames per Pose", default=1, min=1, max=100)
-    key_hold: bpy.props.IntProperty(name="Key Pose Hold", default=0, min=0, max=1000,
-                                    description="Frames the two key poses are held; 0: like the in-betweens")
-    boil: bpy.props.FloatProperty(name="Boil", default=0.0, min=0.0, max=0.05, precision=4,
-                                  description="Hand-made jitter per frame, as a fraction of the object's size")
-    boil_seed: bpy.props.IntProperty(name="Boil Seed", default=0, min=0)
 
     @classmethod
     def poll(cls, context):
