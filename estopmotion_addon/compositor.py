@@ -48,11 +48,13 @@ def _graph_45(scene):
     return tree, over.inputs[1], over.inputs[2], over.outputs[0], composite.inputs["Image"]
 
 
-def render_over_plate(scene, plate, sequence_length=1):
+def render_over_plate(scene, plate, sequence_length=1, schedule=None, clean_plate=None):
     """Render settings and compositor graph: the render (transparent film) over ``plate``.
 
-    ``plate`` is a bpy image; with ``sequence_length`` > 1 it is played as an
-    image sequence from the scene's first frame.
+    ``plate`` is a bpy image; with ``sequence_length`` > 1 it is an image
+    sequence. Without a ``schedule`` it plays frame by frame from the scene's
+    first frame; ``schedule`` maps frames to plates, ``{frame: index or None}``,
+    None showing ``clean_plate`` (a bpy image) instead.
     """
     render = scene.render
     render.film_transparent = True
@@ -69,7 +71,55 @@ def render_over_plate(scene, plate, sequence_length=1):
         image.frame_start = scene.frame_start
     layers = _node(tree, 'CompositorNodeRLayers', "EStop Render Layers")
     layers.scene = scene
-    _link(tree, image.outputs["Image"], background)
+    source = image.outputs["Image"]
+    _clear_animation(tree)
+    if schedule:
+        image.frame_duration = max(sequence_length, 1) + scene.frame_end  # never run off the end
+        switch = _node(tree, 'CompositorNodeSwitch', "EStop Clean Switch")
+        clean = _node(tree, 'CompositorNodeImage', "EStop Clean Plate")
+        clean.image = clean_plate or plate
+        _link(tree, image.outputs["Image"], switch.inputs["On"])
+        _link(tree, clean.outputs["Image"], switch.inputs["Off"])
+        source = switch.outputs[0]
+        for frame, index in sorted(schedule.items()):
+            # The sequence shows file number (frame - frame_start + frame_offset), from 0.
+            image.frame_offset = (index or 0) - (frame - image.frame_start)
+            image.keyframe_insert("frame_offset", frame=frame)
+            _set_switch(switch, index is not None, frame)
+        _constant(tree)
+    _link(tree, source, background)
     _link(tree, layers.outputs["Image"], foreground)
     _link(tree, result, output)
     return tree
+
+
+def _set_switch(switch, on, frame):
+    # 4.5 reads the node's check box, 5.x its Switch input: key both where they exist.
+    if hasattr(switch, "check"):
+        switch.check = on
+        switch.keyframe_insert("check", frame=frame)
+    socket = switch.inputs["Switch"]
+    socket.default_value = on
+    socket.keyframe_insert("default_value", frame=frame)
+
+
+def _animation_curves(tree):
+    from bpy_extras import anim_utils
+
+    anim = tree.animation_data
+    if anim is None or anim.action is None or anim.action_slot is None:
+        return None, []
+    bag = anim_utils.action_get_channelbag_for_slot(anim.action, anim.action_slot)
+    return bag, [] if bag is None else [c for c in bag.fcurves if c.data_path.startswith('nodes["EStop ')]
+
+
+def _clear_animation(tree):
+    bag, curves = _animation_curves(tree)
+    for curve in curves:
+        bag.fcurves.remove(curve)
+
+
+def _constant(tree):
+    for curve in _animation_curves(tree)[1]:
+        for point in curve.keyframe_points:
+            point.interpolation = 'CONSTANT'

@@ -83,6 +83,13 @@ class EStopSceneState(bpy.types.PropertyGroup):
     landmark_target: bpy.props.PointerProperty(type=bpy.types.Object, poll=_is_mesh,
                                                description="The mesh the landmarks' target vertices belong to")
     landmark_warnings: bpy.props.StringProperty(description="What to fix about the landmarks, one per line")
+    plate_inbetweens: bpy.props.EnumProperty(
+        name="In-between Frames", default='NEAREST',
+        items=[('NEAREST', "Nearest Key Frame", "In-betweens show the photo of the nearest key pose"),
+               ('CLEAN', "Clean Plate", "In-betweens show the clean plate (the set without the figure)")],
+    )
+    clean_plate: bpy.props.StringProperty(name="Clean Plate", subtype='FILE_PATH',
+                                          description="The set photographed without the figure")
     export_format: bpy.props.EnumProperty(name="Format", default='GLB', items=EXPORT_FORMATS)
     export_fps: bpy.props.IntProperty(name="Frame Rate", default=12, min=1, max=240,
                                       description="Frames per second of the export (stop motion: often 12)")

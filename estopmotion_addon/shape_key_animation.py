@@ -76,3 +76,24 @@ def write_stepped_poses(scene, obj, named_positions, is_own_key, frame_start=Non
         scene.frame_start = min(scene.frame_start, frame_start)
         scene.frame_end = max(scene.frame_end, last_frame)
         scene.frame_set(scene.frame_current)
+
+
+def shown_pose_times(key, frames, pose_time):
+    """For each frame, the time along the shot of the pose that shows, from the stepped value curves.
+
+    ``pose_time(name)`` gives a shape key's time (None: not a pose of the shot);
+    the rest shape, shown when none is on, is time 0.
+    """
+    bag = _channelbag(key)
+    curves = []
+    if bag is not None:
+        for curve in bag.fcurves:
+            name = curve.data_path[len('key_blocks["'):-len('"].value')] if curve.data_path.endswith('"].value') else ""
+            time = pose_time(name)
+            if time is not None:
+                curves.append((time, curve))
+    times = []
+    for frame in frames:
+        on = [time for time, curve in curves if curve.evaluate(frame) >= 0.5]
+        times.append(max(on) if on else 0.0)
+    return times

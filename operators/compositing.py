@@ -3,9 +3,11 @@ import os
 import bpy
 
 from ..core.errors import EStopError
-from ..core.frames import sequence_files
+from ..core.frames import plates_for_frames, sequence_files
+from ..estopmotion_addon import shape_key_animation
 from ..estopmotion_addon.compositor import render_over_plate
 from .base import EStopOperator
+from .interpolate import BOIL_KEY, TARGET_KEY, is_own_key
 
 
 class ESTOPMOTION_OT_setup_compositing(EStopOperator, bpy.types.Operator):
@@ -16,6 +18,13 @@ class ESTOPMOTION_OT_setup_compositing(EStopOperator, bpy.types.Operator):
 
     plate: bpy.props.StringProperty(name="Frame", subtype='FILE_PATH',
                                     description="The original frame, or the first file of a numbered sequence")
+    inbetweens: bpy.props.EnumProperty(
+        name="In-between Frames", default='NEAREST',
+        items=[('NEAREST', "Nearest Key Frame", "In-betweens show the photo of the nearest key pose"),
+               ('CLEAN', "Clean Plate", "In-betweens show the clean plate (the set without the figure)")],
+        description="With the active object keyed by E-StopMotion, key-pose frames show their own photo",
+    )
+    clean_plate: bpy.props.StringProperty(name="Clean Plate", subtype='FILE_PATH')
 
     def invoke(self, context, event):
         if not self.plate:
@@ -34,8 +43,46 @@ class ESTOPMOTION_OT_setup_compositing(EStopOperator, bpy.types.Operator):
         if image.size[0] == 0 or image.size[1] == 0:
             raise EStopError(f"'{self.plate}' has no pixels: pick another frame.")
         files = sequence_files(path)
-        render_over_plate(context.scene, image, len(files))
-        self.report({'INFO'}, f"Compositing the render over {len(files)} frame(s) of {image.size[0]}x{image.size[1]}")
+        scene = context.scene
+        schedule, clean = self._schedule(context, len(files), image)
+        render_over_plate(scene, image, len(files), schedule, clean)
+        mapped = " mapped to the key poses" if schedule else ""
+        self.report({'INFO'}, f"Compositing the render over {len(files)} frame(s) of {image.size[0]}x{image.size[1]}"
+                              f"{mapped}")
+
+    def _schedule(self, context, plate_count, image):
+        """{frame: plate index or None} for an object keyed by E-StopMotion, else None (frame by frame)."""
+        obj = context.active_object
+        key = obj.data.shape_keys if obj is not None and obj.type == 'MESH' else None
+        if key is None or not any(is_own_key(b.name) for b in key.key_blocks):
+            return None, None
+        scene = context.scene
+        frames = range(scene.frame_start, scene.frame_end + 1)
+        times = shape_key_animation.shown_pose_times(key, frames, pose_time)
+        plates = plates_for_frames(times, self.inbetweens)
+        needed = max(p for p in plates if p is not None) + 1
+        if needed > plate_count:
+            raise EStopError(f"'{obj.name}' shows {needed} key poses but {plate_count} original frame(s) were "
+                             "found: name them as a numbered sequence, one per key pose.")
+        clean = None
+        if self.inbetweens == 'CLEAN':
+            path = bpy.path.abspath(self.clean_plate)
+            if not os.path.isfile(path):
+                raise EStopError("Pick the clean plate (the set without the figure) for the in-between frames.")
+            clean = bpy.data.images.load(path, check_existing=True)
+            if tuple(clean.size) != tuple(image.size):
+                raise EStopError(f"The clean plate is {clean.size[0]}x{clean.size[1]}, the frames "
+                                 f"{image.size[0]}x{image.size[1]}: they must match.")
+        return dict(zip(frames, plates)), clean
+
+
+def pose_time(name):
+    """A shape key's time along the shot ("EStop 0.250" 0.25, "EStop target" 1), or None."""
+    if name == TARGET_KEY:
+        return 1.0
+    if is_own_key(name) and name != BOIL_KEY:
+        return float(name.split()[1])
+    return None
 
 
 CLASSES = (ESTOPMOTION_OT_setup_compositing,)

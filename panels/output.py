@@ -20,7 +20,12 @@ class ESTOPMOTION_PT_output(EStopPanel, bpy.types.Panel):
         row.operator("estopmotion.align_camera", icon='VIEW_CAMERA')
         if state.last_alignment_rms:
             row.label(text=f"{state.last_alignment_rms:.2f} px RMS")
-        layout.operator("estopmotion.setup_compositing", icon='NODE_COMPOSITING')
+        col = layout.column(align=True)
+        col.prop(state, "plate_inbetweens", text="")
+        if state.plate_inbetweens == 'CLEAN':
+            col.prop(state, "clean_plate", text="")
+        op = col.operator("estopmotion.setup_compositing", icon='NODE_COMPOSITING')
+        op.inbetweens, op.clean_plate = state.plate_inbetweens, state.clean_plate
         col = layout.column(align=True)
         col.prop(state, "export_format", text="")
         col.prop(state, "export_fps")

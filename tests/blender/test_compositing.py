@@ -8,9 +8,9 @@ from mathutils import Vector
 PLATE = (0.2, 0.5, 0.8)
 
 
-def write_plate(path, size=(64, 48)):
+def write_plate(path, size=(64, 48), colour=PLATE):
     image = bpy.data.images.new("plate", *size, alpha=False)
-    image.pixels.foreach_set(np.tile([*PLATE, 1.0], size[0] * size[1]).astype(np.float32))
+    image.pixels.foreach_set(np.tile([*colour, 1.0], size[0] * size[1]).astype(np.float32))
     image.filepath_raw = str(path)
     image.file_format = 'PNG'
     image.save()
@@ -76,3 +76,48 @@ def test_a_numbered_sequence_plays_from_the_first_frame(tmp_path):
     tree = scene.compositing_node_group if hasattr(scene, "compositing_node_group") else scene.node_tree
     node = tree.nodes["EStop Plate"]
     assert node.image.source == 'SEQUENCE' and node.frame_duration == 3 and node.frame_start == scene.frame_start
+
+
+@pytest.mark.parametrize("mode, expected", [("NEAREST", [0, 0, 1, 1]), ("CLEAN", [0, None, None, 1])])
+def test_key_pose_frames_show_their_own_photo(tmp_path, mode, expected):
+    from core.procedural import tentacle_character
+    from scene_helpers import mesh_object, select_pair
+
+    colours = {0: (0.9, 0.1, 0.1), 1: (0.1, 0.9, 0.1), None: (0.9, 0.9, 0.1)}
+    for i in (0, 1):
+        write_plate(tmp_path / f"key_{i + 1:02d}.png", colour=colours[i])
+    write_plate(tmp_path / "clean.png", colour=colours[None])
+    V0, V1, F = tentacle_character(90.0, rings=16, segments=8)
+    source, target = mesh_object("Blob", V0 + [50, 0, 0], F), mesh_object("Curled", V1 + [50, 0, 0], F)
+    select_pair(source, target)
+    scene = bpy.context.scene
+    scene.frame_start = scene.frame_end = 1
+    bpy.ops.estopmotion.interpolate(steps=2, frame_start=1)  # frames 1-4: key, in-between, in-between, key
+    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))  # looks away from the blob
+    scene.collection.objects.link(camera)
+    scene.camera = camera
+    scene.render.engine = 'BLENDER_WORKBENCH'
+    scene.render.image_settings.file_format = 'PNG'
+    bpy.ops.estopmotion.setup_compositing(plate=str(tmp_path / "key_01.png"), inbetweens=mode,
+                                          clean_plate=str(tmp_path / "clean.png"))
+    shown = []
+    for frame in range(1, 5):
+        scene.frame_set(frame)
+        scene.render.filepath = str(tmp_path / f"out_{frame}.png")
+        bpy.ops.render.render(write_still=True)
+        pixel = pixels(tmp_path / f"out_{frame}.png")[10, 10, :3]
+        shown.append(next(k for k, c in colours.items() if np.abs(pixel - c).max() < 0.02))
+    assert shown == expected
+
+
+def test_more_key_poses_than_photos_is_refused(tmp_path):
+    from core.procedural import tentacle_character
+    from scene_helpers import mesh_object, select_pair
+
+    write_plate(tmp_path / "only_01.png")
+    V0, V1, F = tentacle_character(90.0, rings=16, segments=8)
+    source, target = mesh_object("Blob", V0, F), mesh_object("Curled", V1, F)
+    select_pair(source, target)
+    bpy.ops.estopmotion.interpolate(steps=1)
+    with pytest.raises(RuntimeError, match="shows 2 key poses but 1 original frame"):
+        bpy.ops.estopmotion.setup_compositing(plate=str(tmp_path / "only_01.png"))
