@@ -203,3 +203,26 @@ def read_middlebury_cameras(path):
     if not lines or int(lines[0][0]) != len(cameras):
         raise EStopError(f"'{path}' announces {lines[0][0] if lines else 0} cameras but lists {len(cameras)}.")
     return cameras
+
+
+def ring_up_axis(centres, ups):
+    """The up axis of a ring (or turntable) of cameras: the normal of the plane through their
+    centres, on the side their own up directions lean to."""
+    C = np.asarray(centres, dtype=np.float64)
+    if len(C) < 3:
+        raise EStopError("Finding the up axis needs a ring of at least 3 cameras.")
+    _, s, Vt = np.linalg.svd(C - C.mean(axis=0))
+    if s[1] < 1e-9 * max(s[0], 1e-300):
+        raise EStopError("The cameras stand on one line: there is no ring to take the up axis from.")
+    normal = Vt[2]
+    return normal if normal @ np.asarray(ups, dtype=np.float64).sum(axis=0) >= 0 else -normal
+
+
+def rotation_onto_z(axis):
+    """The smallest rotation taking the unit vector ``axis`` onto +Z."""
+    a = np.asarray(axis, dtype=np.float64) / np.linalg.norm(axis)
+    v = np.cross(a, [0.0, 0.0, 1.0])
+    s, c = np.linalg.norm(v), a[2]
+    if s < 1e-12:
+        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    return rotation_matrices([v / s * np.arctan2(s, c)])[0]

@@ -1,9 +1,10 @@
 import os
 
 import bpy
-from mathutils import Matrix
+import numpy as np
+from mathutils import Matrix, Vector
 
-from ..core.camera import blender_camera, read_middlebury_cameras
+from ..core.camera import blender_camera, read_middlebury_cameras, ring_up_axis, rotation_onto_z
 from ..core.errors import EStopError
 from .base import EStopOperator
 
@@ -57,4 +58,26 @@ class ESTOPMOTION_OT_add_cameras(EStopOperator, bpy.types.Operator):
         self.report({'INFO'}, f"{len(cameras)} cameras added to '{COLLECTION}'")
 
 
-CLASSES = (ESTOPMOTION_OT_add_cameras,)
+class ESTOPMOTION_OT_upright(EStopOperator, bpy.types.Operator):
+    """Turn the scene so the axis of the camera ring (or turntable) points up (+Z)"""
+
+    bl_idname = "estopmotion.upright"
+    bl_label = "Upright from Cameras"
+
+    def run(self, context):
+        collection = bpy.data.collections.get(COLLECTION)
+        cameras = [o for o in collection.objects if o.type == 'CAMERA'] if collection else []
+        if len(cameras) < 3:
+            raise EStopError("Add the photo cameras first (Cameras from Calibration): the ring gives the up axis.")
+        centres = [np.array(c.matrix_world.translation) for c in cameras]
+        ups = [np.array(c.matrix_world.to_3x3().col[1]) for c in cameras]  # a Blender camera's +Y is up
+        R = rotation_onto_z(ring_up_axis(centres, ups))
+        centre = np.mean(centres, axis=0)
+        turn = Matrix.Translation(Vector(centre)) @ Matrix(R.tolist()).to_4x4() @ Matrix.Translation(Vector(-centre))
+        for obj in context.scene.objects:
+            if obj.parent is None:
+                obj.matrix_world = turn @ obj.matrix_world
+        self.report({'INFO'}, f"Turned the scene by {np.degrees(np.arccos(np.clip(R[2, 2], -1, 1))):.1f} degrees")
+
+
+CLASSES = (ESTOPMOTION_OT_add_cameras, ESTOPMOTION_OT_upright)

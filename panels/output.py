@@ -11,7 +11,9 @@ class ESTOPMOTION_PT_output(EStopPanel, bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         state = context.scene.estopmotion
-        layout.operator("estopmotion.add_cameras", icon='CAMERA_DATA')
+        row = layout.row(align=True)
+        row.operator("estopmotion.add_cameras", icon='CAMERA_DATA')
+        row.operator("estopmotion.upright", text="", icon='EMPTY_SINGLE_ARROW')
         box = layout.box()
         box.label(text=f"Align camera to a frame: {len(state.image_points)} image points (6+)")
         for i, point in enumerate(state.image_points):

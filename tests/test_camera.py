@@ -53,3 +53,19 @@ def test_blender_camera_round_trip():
     assert isinstance(camera, BlenderCamera) and camera.lens == pytest.approx(1100 * 36 / 1280)
     K2, R2, t2 = cv_camera(camera)
     assert np.allclose(K2, K) and np.allclose(R2, R) and np.allclose(t2, t)
+
+
+def test_ring_up_axis_and_rotation_onto_z():
+    from core.camera import ring_up_axis, rotation_onto_z
+
+    angles = np.linspace(0, 2 * np.pi, 12, endpoint=False)
+    tilt = rotation_onto_z([0.3, -0.2, 0.9]).T  # a ring whose axis leans
+    ring = np.stack([np.cos(angles), np.sin(angles), np.zeros(12)], axis=1) @ tilt.T + [1.0, 2.0, 3.0]
+    up = tilt @ [0.0, 0.0, 1.0]
+    axis = ring_up_axis(ring, np.tile(up, (12, 1)))
+    assert np.allclose(axis, up) and np.allclose(ring_up_axis(ring, np.tile(-up, (12, 1))), -up)
+    for a in (axis, [0, 0, 1.0], [0, 0, -1.0], [1.0, 0, 0]):
+        R = rotation_onto_z(a)
+        assert np.allclose(R @ (np.asarray(a) / np.linalg.norm(a)), [0, 0, 1]) and np.isclose(np.linalg.det(R), 1)
+    with pytest.raises(EStopError, match="one line"):
+        ring_up_axis(np.outer(np.arange(5.0), [1, 1, 0]), np.ones((5, 3)))

@@ -48,3 +48,24 @@ def test_a_bad_calibration_file_is_refused(tmp_path):
     with pytest.raises(RuntimeError, match="not 22"):
         bpy.ops.estopmotion.add_cameras(filepath=str(tmp_path / "x_par.txt"))
     assert "EStop Cameras" not in bpy.data.collections
+
+
+def test_upright_turns_the_camera_ring_level_and_keeps_the_views():
+    folder = require_shared("middlebury", "dinoSparseRing")
+    bpy.ops.estopmotion.add_cameras(filepath=str(folder / "dinoSR_par.txt"))
+    scene = bpy.context.scene
+    cameras = list(bpy.data.collections["EStop Cameras"].objects)
+    probe = Vector(BOX.mean(axis=0).tolist())
+    box = bpy.data.objects.new("probe", None)
+    scene.collection.objects.link(box)
+    box.location = probe
+    bpy.context.view_layer.update()
+    before = [tuple(world_to_camera_view(scene, c, box.matrix_world.translation)) for c in cameras]
+    assert bpy.ops.estopmotion.upright() == {'FINISHED'}
+    bpy.context.view_layer.update()
+    centres = np.array([c.matrix_world.translation for c in cameras])
+    _, s, Vt = np.linalg.svd(centres - centres.mean(axis=0))
+    assert abs(Vt[2][2]) > 0.999  # the ring is level: its normal is the Z axis
+    assert np.mean([c.matrix_world.to_3x3().col[1].z for c in cameras]) > 0  # cameras stand upright
+    after = [tuple(world_to_camera_view(scene, c, box.matrix_world.translation)) for c in cameras]
+    assert np.allclose(before, after, atol=1e-6)  # every object turned with the cameras
