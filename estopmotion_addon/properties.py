@@ -90,6 +90,8 @@ class EStopSceneState(bpy.types.PropertyGroup):
     )
     clean_plate: bpy.props.StringProperty(name="Clean Plate", subtype='FILE_PATH',
                                           description="The set photographed without the figure")
+    shadow_catcher: bpy.props.BoolProperty(name="Shadow Catcher", default=False,
+                                           description="A ground plane that only receives the figure's shadows")
     export_format: bpy.props.EnumProperty(name="Format", default='GLB', items=EXPORT_FORMATS)
     export_fps: bpy.props.IntProperty(name="Frame Rate", default=12, min=1, max=240,
                                       description="Frames per second of the export (stop motion: often 12)")

@@ -1,6 +1,7 @@
 import os
 
 import bpy
+from mathutils import Vector
 
 from ..core.errors import EStopError
 from ..core.frames import plates_for_frames, sequence_files
@@ -25,6 +26,10 @@ class ESTOPMOTION_OT_setup_compositing(EStopOperator, bpy.types.Operator):
         description="With the active object keyed by E-StopMotion, key-pose frames show their own photo",
     )
     clean_plate: bpy.props.StringProperty(name="Clean Plate", subtype='FILE_PATH')
+    shadow_catcher: bpy.props.BoolProperty(
+        name="Shadow Catcher", default=False,
+        description="A ground plane under the active object that only receives its shadows (Cycles)",
+    )
 
     def invoke(self, context, event):
         if not self.plate:
@@ -44,8 +49,13 @@ class ESTOPMOTION_OT_setup_compositing(EStopOperator, bpy.types.Operator):
             raise EStopError(f"'{self.plate}' has no pixels: pick another frame.")
         files = sequence_files(path)
         scene = context.scene
+        figure = context.active_object
+        if self.shadow_catcher and (figure is None or figure.type != 'MESH'):
+            raise EStopError("Make the figure the active object: the shadow catcher goes under it.")
         schedule, clean = self._schedule(context, len(files), image)
         render_over_plate(scene, image, len(files), schedule, clean)
+        if self.shadow_catcher:
+            shadow_catcher_under(figure, scene)
         mapped = " mapped to the key poses" if schedule else ""
         self.report({'INFO'}, f"Compositing the render over {len(files)} frame(s) of {image.size[0]}x{image.size[1]}"
                               f"{mapped}")
@@ -74,6 +84,28 @@ class ESTOPMOTION_OT_setup_compositing(EStopOperator, bpy.types.Operator):
                 raise EStopError(f"The clean plate is {clean.size[0]}x{clean.size[1]}, the frames "
                                  f"{image.size[0]}x{image.size[1]}: they must match.")
         return dict(zip(frames, plates)), clean
+
+
+SHADOW_CATCHER = "EStop Shadow Catcher"
+
+
+def shadow_catcher_under(obj, scene):
+    """A ground plane (made once, then moved) under ``obj``'s lowest point, three times its size."""
+    corners = [obj.matrix_world @ Vector(c) for c in obj.bound_box]
+    low = min(c.z for c in corners)
+    centre = sum(corners, Vector()) / 8.0
+    size = 3.0 * max(max(c.x for c in corners) - min(c.x for c in corners),
+                     max(c.y for c in corners) - min(c.y for c in corners))
+    plane = bpy.data.objects.get(SHADOW_CATCHER)
+    if plane is None:
+        mesh = bpy.data.meshes.new(SHADOW_CATCHER)
+        mesh.from_pydata([(-0.5, -0.5, 0), (0.5, -0.5, 0), (0.5, 0.5, 0), (-0.5, 0.5, 0)], [], [(0, 1, 2, 3)])
+        plane = bpy.data.objects.new(SHADOW_CATCHER, mesh)
+        scene.collection.objects.link(plane)
+    plane.location = (centre.x, centre.y, low)
+    plane.scale = (size, size, 1.0)
+    plane.is_shadow_catcher = True
+    return plane
 
 
 def pose_time(name):

@@ -26,8 +26,10 @@ class ESTOPMOTION_PT_output(EStopPanel, bpy.types.Panel):
         col.prop(state, "plate_inbetweens", text="")
         if state.plate_inbetweens == 'CLEAN':
             col.prop(state, "clean_plate", text="")
+        col.prop(state, "shadow_catcher")
         op = col.operator("estopmotion.setup_compositing", icon='NODE_COMPOSITING')
         op.inbetweens, op.clean_plate = state.plate_inbetweens, state.clean_plate
+        op.shadow_catcher = state.shadow_catcher
         col = layout.column(align=True)
         col.prop(state, "export_format", text="")
         col.prop(state, "export_fps")

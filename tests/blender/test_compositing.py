@@ -121,3 +121,22 @@ def test_more_key_poses_than_photos_is_refused(tmp_path):
     bpy.ops.estopmotion.interpolate(steps=1)
     with pytest.raises(RuntimeError, match="shows 2 key poses but 1 original frame"):
         bpy.ops.estopmotion.setup_compositing(plate=str(tmp_path / "only_01.png"))
+
+
+def test_shadow_catcher_goes_under_the_figure_once(tmp_path):
+    from scene_helpers import mesh_object
+
+    write_plate(tmp_path / "frame.png")
+    figure = mesh_object("Figure", [(0, 0, 1.0), (2, 0, 1.0), (0, 1, 3.0)], [(0, 1, 2)], location=(5.0, 0.0, 0.5))
+    bpy.context.view_layer.objects.active = figure
+    for _ in range(2):
+        bpy.ops.estopmotion.setup_compositing(plate=str(tmp_path / "frame.png"), shadow_catcher=True)
+    planes = [o for o in bpy.context.scene.objects if o.name.startswith("EStop Shadow Catcher")]
+    assert len(planes) == 1 and planes[0].is_shadow_catcher
+    assert planes[0].location.z == pytest.approx(1.5) and planes[0].location.x == pytest.approx(6.0)
+    assert planes[0].scale.x == pytest.approx(6.0)
+    bpy.context.view_layer.objects.active = None
+    transparent = bpy.context.scene.render.film_transparent = False
+    with pytest.raises(RuntimeError, match="shadow catcher goes under it"):
+        bpy.ops.estopmotion.setup_compositing(plate=str(tmp_path / "frame.png"), shadow_catcher=True)
+    assert bpy.context.scene.render.film_transparent == transparent  # nothing half-applied
