@@ -226,3 +226,20 @@ def rotation_onto_z(axis):
     if s < 1e-12:
         return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
     return rotation_matrices([v / s * np.arctan2(s, c)])[0]
+
+
+def frame_pixel(click, frame_corners, image_size):
+    """Pixel (from the top-left corner) of a click inside a camera frame drawn on screen.
+
+    ``frame_corners`` are the frame's four screen corners in Blender's
+    ``view_frame`` order (top right, bottom right, bottom left, top left), screen
+    y up. Returns None for a click outside the frame.
+    """
+    corners = np.asarray(frame_corners, dtype=np.float64)
+    left, right = corners[:, 0].min(), corners[:, 0].max()
+    bottom, top = corners[:, 1].min(), corners[:, 1].max()
+    x, y = click
+    if not (left <= x <= right and bottom <= y <= top) or right == left or top == bottom:
+        return None
+    width, height = image_size
+    return (x - left) / (right - left) * width, (top - y) / (top - bottom) * height

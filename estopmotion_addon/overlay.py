@@ -1,4 +1,5 @@
-"""Viewport overlay of the landmark pairs: numbered markers on both meshes, a line per pair.
+"""Viewport overlay of the landmark pairs (numbered markers on both meshes, a line per pair) and,
+in the camera view, of the alignment's image points and their vertices' reprojections.
 
 Drawing needs a GPU context, which background mode (``blender -b``, tests) has
 not: the handlers are only installed with a user interface.
@@ -48,15 +49,46 @@ def _draw_3d():
         batch.draw(shader)
 
 
+def _draw_image_points(context):
+    """In the camera view: each clicked frame point (+) and where its vertex projects now (o)."""
+    import blf
+    from bpy_extras.view3d_utils import location_3d_to_region_2d
+
+    state, scene = context.scene.estopmotion, context.scene
+    if (scene.camera is None or state.alignment_mesh is None or not len(state.image_points)
+            or context.region_data.view_perspective != 'CAMERA'):
+        return
+    camera = scene.camera
+    corners = [location_3d_to_region_2d(context.region, context.region_data, camera.matrix_world @ c)
+               for c in camera.data.view_frame(scene=scene)]
+    if any(c is None for c in corners):
+        return
+    xs, ys = [c.x for c in corners], [c.y for c in corners]
+    width, height = scene.render.resolution_x, scene.render.resolution_y
+    vertices = _world_points(state.alignment_mesh, np.array([p.vertex for p in state.image_points]))
+    for i, (point, vertex) in enumerate(zip(state.image_points, vertices)):
+        x = min(xs) + point.u / width * (max(xs) - min(xs))
+        y = max(ys) - point.v / height * (max(ys) - min(ys))
+        blf.position(0, x - 4, y - 6, 0)
+        blf.draw(0, f"+{i + 1}")
+        projected = location_3d_to_region_2d(context.region, context.region_data, vertex)
+        if projected is not None:
+            blf.position(0, projected.x - 4, projected.y - 6, 0)
+            blf.draw(0, "o")
+
+
 def _draw_numbers():
     import blf
     from bpy_extras.view3d_utils import location_3d_to_region_2d
 
     context = bpy.context
-    pairs = _pairs(context)
-    if pairs is None or context.region_data is None:
+    if context.region_data is None:
         return
     blf.size(0, 14)
+    _draw_image_points(context)
+    pairs = _pairs(context)
+    if pairs is None:
+        return
     for points in pairs:
         for i, p in enumerate(points):
             xy = location_3d_to_region_2d(context.region, context.region_data, p)

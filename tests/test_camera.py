@@ -69,3 +69,12 @@ def test_ring_up_axis_and_rotation_onto_z():
         assert np.allclose(R @ (np.asarray(a) / np.linalg.norm(a)), [0, 0, 1]) and np.isclose(np.linalg.det(R), 1)
     with pytest.raises(EStopError, match="one line"):
         ring_up_axis(np.outer(np.arange(5.0), [1, 1, 0]), np.ones((5, 3)))
+
+
+def test_frame_pixel_of_a_click():
+    from core.camera import frame_pixel
+
+    corners = [(300, 400), (300, 100), (100, 100), (100, 400)]  # a 200 x 300 frame on screen
+    assert frame_pixel((100, 400), corners, (640, 960)) == (0.0, 0.0)
+    assert frame_pixel((200, 250), corners, (640, 960)) == (320.0, 480.0)
+    assert frame_pixel((50, 250), corners, (640, 960)) is None

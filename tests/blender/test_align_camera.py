@@ -45,6 +45,7 @@ def test_aligned_camera_projects_the_mesh_onto_the_clicks(figure_and_frame):
         ndc = world_to_camera_view(scene, camera, Vector(p))
         assert np.allclose([ndc.x * WIDTH, (1 - ndc.y) * HEIGHT], project(K, R, t, p[None])[0], atol=3.0)
     assert all(point.error_px < 2.0 for point in state.image_points)
+    assert not bpy.ops.estopmotion.pick_image_points.poll()  # clicking needs the camera view of a viewport
 
 
 def test_too_few_points_or_a_frame_of_another_size_leave_the_camera_alone(figure_and_frame, tmp_path):
