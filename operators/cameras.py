@@ -4,11 +4,10 @@ import bpy
 import numpy as np
 from mathutils import Matrix, Vector
 
-from ..core.camera import blender_camera, read_middlebury_cameras, ring_up_axis, rotation_onto_z
+from ..core.camera import read_middlebury_cameras, ring_up_axis, rotation_onto_z
 from ..core.errors import EStopError
+from ..estopmotion_addon.photo_cameras import COLLECTION, add_photo_cameras
 from .base import EStopOperator
-
-COLLECTION = "EStop Cameras"
 
 
 class ESTOPMOTION_OT_add_cameras(EStopOperator, bpy.types.Operator):
@@ -19,6 +18,7 @@ class ESTOPMOTION_OT_add_cameras(EStopOperator, bpy.types.Operator):
 
     filepath: bpy.props.StringProperty(subtype='FILE_PATH')
     filter_glob: bpy.props.StringProperty(default="*.txt", options={'HIDDEN'})
+    photos: bpy.props.StringProperty(name="Photos", description="Only these photos (names, comma-separated); empty: all")
 
     def invoke(self, context, event):
         context.window_manager.fileselect_add(self)
@@ -26,36 +26,15 @@ class ESTOPMOTION_OT_add_cameras(EStopOperator, bpy.types.Operator):
 
     def run(self, context):
         cameras = read_middlebury_cameras(bpy.path.abspath(self.filepath))
-        missing = [os.path.basename(c["path"]) for c in cameras if not os.path.isfile(c["path"])]
-        if missing:
-            raise EStopError(f"Photos missing beside the calibration: {', '.join(missing[:5])}"
-                             f"{' ...' if len(missing) > 5 else ''}. Keep the photos in the same folder.")
-        images = [bpy.data.images.load(c["path"], check_existing=True) for c in cameras]
-        sizes = {tuple(image.size) for image in images}
-        if len(sizes) != 1:
-            raise EStopError(f"The photos have {len(sizes)} different sizes: one camera set needs one size.")
-        width, height = sizes.pop()
-        scene = context.scene
-        collection = bpy.data.collections.get(COLLECTION) or bpy.data.collections.new(COLLECTION)
-        if collection.name not in scene.collection.children:
-            scene.collection.children.link(collection)
-        for camera, image in zip(cameras, images):
-            spec = blender_camera(camera["K"], camera["R"], camera["t"], width, height)
-            name = os.path.splitext(os.path.basename(camera["path"]))[0]
-            data = bpy.data.cameras.new(name)
-            data.lens, data.sensor_width, data.sensor_fit = spec.lens, spec.sensor_width, 'HORIZONTAL'
-            data.shift_x, data.shift_y = spec.shift_x, spec.shift_y
-            data.clip_start = 1e-3
-            background = data.background_images.new()
-            background.image = image
-            data.show_background_images = True
-            obj = bpy.data.objects.new(name, data)
-            obj.matrix_world = Matrix(spec.matrix_world.tolist())
-            collection.objects.link(obj)
-        scene.render.resolution_x, scene.render.resolution_y = width, height
-        scene.render.resolution_percentage = 100
-        scene.camera = collection.objects[-1] if scene.camera is None else scene.camera
-        self.report({'INFO'}, f"{len(cameras)} cameras added to '{COLLECTION}'")
+        if self.photos.strip():
+            wanted = {name.strip() for name in self.photos.split(",") if name.strip()}
+            stem = lambda c: os.path.splitext(os.path.basename(c["path"]))[0]
+            unknown = wanted - {stem(c) for c in cameras} - {os.path.basename(c["path"]) for c in cameras}
+            if unknown:
+                raise EStopError(f"No photo named {', '.join(sorted(unknown))} in the calibration.")
+            cameras = [c for c in cameras if stem(c) in wanted or os.path.basename(c["path"]) in wanted]
+        made = add_photo_cameras(context.scene, cameras)
+        self.report({'INFO'}, f"{len(made)} cameras in '{COLLECTION}'")
 
 
 class ESTOPMOTION_OT_upright(EStopOperator, bpy.types.Operator):

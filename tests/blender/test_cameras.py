@@ -69,3 +69,14 @@ def test_upright_turns_the_camera_ring_level_and_keeps_the_views():
     assert np.mean([c.matrix_world.to_3x3().col[1].z for c in cameras]) > 0  # cameras stand upright
     after = [tuple(world_to_camera_view(scene, c, box.matrix_world.translation)) for c in cameras]
     assert np.allclose(before, after, atol=1e-6)  # every object turned with the cameras
+
+
+def test_chosen_photos_only_and_reruns_update():
+    folder = require_shared("middlebury", "dinoSparseRing")
+    path = str(folder / "dinoSR_par.txt")
+    bpy.ops.estopmotion.add_cameras(filepath=path, photos="dinoSR0003, dinoSR0007.png")
+    assert sorted(o.name for o in bpy.data.collections["EStop Cameras"].objects) == ["dinoSR0003", "dinoSR0007"]
+    bpy.ops.estopmotion.add_cameras(filepath=path)
+    assert len(bpy.data.collections["EStop Cameras"].objects) == 16 and len(bpy.data.cameras) == 16
+    with pytest.raises(RuntimeError, match="No photo named nope"):
+        bpy.ops.estopmotion.add_cameras(filepath=path, photos="nope")

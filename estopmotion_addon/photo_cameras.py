@@ -1,0 +1,53 @@
+"""Blender cameras for photos with known cameras (a calibration file now, a reconstruction later)."""
+
+import os
+
+import bpy
+from mathutils import Matrix
+
+from ..core.camera import blender_camera
+from ..core.errors import EStopError
+
+COLLECTION = "EStop Cameras"
+
+
+def add_photo_cameras(scene, cameras):
+    """One camera per dict {K, R, t, path} (x_cam = R X + t), named after its photo, the photo as background.
+
+    Cameras already there under that name are updated, not added again. All
+    photos must have one size, which becomes the render resolution.
+    """
+    missing = [os.path.basename(c["path"]) for c in cameras if not os.path.isfile(c["path"])]
+    if missing:
+        raise EStopError(f"Photos missing: {', '.join(missing[:5])}{' ...' if len(missing) > 5 else ''}. "
+                         "Keep the photos beside their cameras file.")
+    images = [bpy.data.images.load(c["path"], check_existing=True) for c in cameras]
+    sizes = {tuple(image.size) for image in images}
+    if len(sizes) != 1:
+        raise EStopError(f"The photos have {len(sizes)} different sizes: one camera set needs one size.")
+    width, height = sizes.pop()
+    collection = bpy.data.collections.get(COLLECTION) or bpy.data.collections.new(COLLECTION)
+    if collection.name not in scene.collection.children:
+        scene.collection.children.link(collection)
+    made = []
+    for camera, image in zip(cameras, images):
+        spec = blender_camera(camera["K"], camera["R"], camera["t"], width, height)
+        name = os.path.splitext(os.path.basename(camera["path"]))[0]
+        obj = collection.objects.get(name)
+        if obj is None or obj.type != 'CAMERA':
+            obj = bpy.data.objects.new(name, bpy.data.cameras.new(name))
+            collection.objects.link(obj)
+        data = obj.data
+        data.lens, data.sensor_width, data.sensor_fit = spec.lens, spec.sensor_width, 'HORIZONTAL'
+        data.shift_x, data.shift_y = spec.shift_x, spec.shift_y
+        data.clip_start = 1e-3
+        background = data.background_images[0] if len(data.background_images) else data.background_images.new()
+        background.image = image
+        data.show_background_images = True
+        obj.matrix_world = Matrix(spec.matrix_world.tolist())
+        made.append(obj)
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+    if scene.camera is None:
+        scene.camera = made[0]
+    return made
