@@ -1,5 +1,7 @@
 """The camera-alignment helper: image points on an original frame, paired with mesh vertices, solve the camera."""
 
+import os
+
 import bpy
 import numpy as np
 from mathutils import Matrix
@@ -8,6 +10,37 @@ from ..core.camera import blender_camera, solve_camera
 from ..core.errors import EStopError
 from ..estopmotion_addon import mesh_bridge
 from .base import EStopOperator
+
+
+class ESTOPMOTION_OT_load_frame(EStopOperator, bpy.types.Operator):
+    """Show an original frame behind the scene camera, and render at its size"""
+
+    bl_idname = "estopmotion.load_frame"
+    bl_label = "Load Frame"
+
+    filepath: bpy.props.StringProperty(subtype='FILE_PATH')
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {'RUNNING_MODAL'}
+
+    def run(self, context):
+        scene = context.scene
+        if scene.camera is None or scene.camera.type != 'CAMERA':
+            raise EStopError("The scene has no camera: add one first.")
+        path = bpy.path.abspath(self.filepath)
+        if not os.path.isfile(path):
+            raise EStopError(f"There is no frame at '{self.filepath}'.")
+        try:
+            image = bpy.data.images.load(path, check_existing=True)
+        except RuntimeError as error:
+            raise EStopError(f"Blender cannot read '{self.filepath}' as an image: {error}.") from error
+        data = scene.camera.data
+        background = data.background_images[0] if len(data.background_images) else data.background_images.new()
+        background.image = image
+        data.show_background_images = True
+        scene.render.resolution_x, scene.render.resolution_y = image.size
+        scene.render.resolution_percentage = 100
 
 
 class ESTOPMOTION_OT_add_image_point(EStopOperator, bpy.types.Operator):
@@ -83,4 +116,4 @@ def _frame_size(scene, camera):
     return render
 
 
-CLASSES = (ESTOPMOTION_OT_add_image_point, ESTOPMOTION_OT_align_camera)
+CLASSES = (ESTOPMOTION_OT_load_frame, ESTOPMOTION_OT_add_image_point, ESTOPMOTION_OT_align_camera)

@@ -19,6 +19,7 @@ class ESTOPMOTION_PT_output(EStopPanel, bpy.types.Panel):
         for i, point in enumerate(state.image_points):
             box.label(text=f"{i + 1}. ({point.u:.0f}, {point.v:.0f}) -> vertex {point.vertex}: {point.error_px:.2f} px")
         row = box.row()
+        row.operator("estopmotion.load_frame", text="Frame", icon='IMAGE_BACKGROUND')
         row.operator("estopmotion.pick_image_points", text="Pick", icon='RESTRICT_SELECT_OFF')
         row.operator("estopmotion.align_camera", icon='VIEW_CAMERA')
         if state.last_alignment_rms:

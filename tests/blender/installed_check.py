@@ -37,6 +37,14 @@ for index in (0, 40, 120, len(V0) - 1):
 registered = bpy.ops.estopmotion.register()
 keys = [b.name for b in objects[0].data.shape_keys.key_blocks]
 operator_module = bpy.types.ESTOPMOTION_OT_interpolate.__module__
+# the known-focal-length camera solve runs on the bundled pycolmap
+from bl_ext.user_default.estopmotion.core.camera import project, solve_camera  # noqa: E402
+import numpy as np  # noqa: E402
+
+K = np.array([[800.0, 0, 320], [0, 800.0, 240], [0, 0, 1]])
+X = np.random.default_rng(0).normal(size=(10, 3)) + [0, 0, 6]
+camera = solve_camera(project(K, np.eye(3), np.zeros(3), X), X, (640, 480), 800.0)
+import pycolmap  # noqa: E402
 import scipy  # noqa: E402
 import igl  # noqa: E402
 
@@ -44,6 +52,7 @@ print("RESULT " + json.dumps({
     "install": sorted(result), "status": sorted(status), "registered": sorted(registered), "keys": keys,
     "package_file": package.__file__, "enabled": module_name in enabled,
     "operator_module": operator_module, "scipy": scipy.__file__, "igl": igl.__file__,
+    "pycolmap": pycolmap.__file__, "camera_rms": camera.rms_px,
 }))
 sys.stdout.flush()
 os._exit(0)  # see tests/conftest.py: bpy 4.5 can hang in its exit handlers

@@ -57,7 +57,15 @@ def test_too_few_points_or_a_frame_of_another_size_leave_the_camera_alone(figure
     with pytest.raises(RuntimeError, match="at least 6 point pairs; there are 4"):
         bpy.ops.estopmotion.align_camera()
     frame = bpy.data.images.new("frame", 320, 240)
+    frame.filepath_raw = str(tmp_path / "frame.png")
+    frame.file_format = 'PNG'
+    frame.save()
     camera.data.background_images.new().image = frame
     with pytest.raises(RuntimeError, match="The frame is 320x240 but the render is 1280x960"):
         bpy.ops.estopmotion.align_camera()
     assert camera.matrix_world == before
+    # loading the frame through the helper sets the render size to match
+    bpy.ops.estopmotion.load_frame(filepath=str(tmp_path / "frame.png"))
+    scene = bpy.context.scene
+    assert (scene.render.resolution_x, scene.render.resolution_y) == (320, 240)
+    assert camera.data.background_images[0].image.filepath.endswith("frame.png")

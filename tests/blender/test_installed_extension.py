@@ -10,7 +10,7 @@ import sysconfig
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
-BUNDLED = ("scipy", "igl", "libigl")
+BUNDLED = ("scipy", "igl", "libigl", "pycolmap")
 
 
 def built_zip():
@@ -44,6 +44,7 @@ def test_zip_installs_enables_and_runs(tmp_path):
     assert result["package_file"].startswith(str(tmp_path / "user"))
     assert result["status"] == ["FINISHED"] and result["registered"] == ["FINISHED"]
     assert result["keys"] == ["Basis", "EStop 0.250", "EStop 0.500", "EStop 0.750", "EStop target", "EStop registered"]
-    # scipy and libigl came from the zip's wheels, for this Python.
-    for module in ("scipy", "igl"):
+    assert result["camera_rms"] < 1e-6
+    # scipy, libigl and pycolmap came from the zip's wheels, for this Python.
+    for module in ("scipy", "igl", "pycolmap"):
         assert result[module].startswith(str(tmp_path / "user" / "extensions" / ".local")), result[module]
