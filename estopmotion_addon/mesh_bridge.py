@@ -1,5 +1,8 @@
-"""bpy meshes <-> numpy arrays, and arrays -> shape keys. Bulk access only, never a loop over vertices."""
+"""bpy data <-> numpy arrays: meshes, shape keys, images. Bulk access only, never a loop over vertices."""
 
+import os
+
+import bpy
 import numpy as np
 
 from ..core.errors import EStopError
@@ -110,3 +113,17 @@ def write_point_colours(obj, name, rgba):
     attribute.data.foreach_set("color", np.ascontiguousarray(rgba, dtype=np.float32).ravel())
     mesh.color_attributes.active_color = attribute
     return attribute
+
+
+def load_image(filepath, what="frame"):
+    """A bpy image from a file (reused when already loaded); a clear error when it is not one."""
+    path = bpy.path.abspath(filepath)
+    if not os.path.isfile(path):
+        raise EStopError(f"There is no {what} at '{filepath}': pick an image file.")
+    try:
+        image = bpy.data.images.load(path, check_existing=True)
+    except RuntimeError as error:
+        raise EStopError(f"Blender cannot read '{filepath}' as an image: {error}.") from error
+    if image.size[0] == 0 or image.size[1] == 0:
+        raise EStopError(f"'{filepath}' has no pixels: pick another {what}.")
+    return image

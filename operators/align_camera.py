@@ -1,7 +1,5 @@
 """The camera-alignment helper: image points on an original frame, paired with mesh vertices, solve the camera."""
 
-import os
-
 import bpy
 import numpy as np
 from mathutils import Matrix
@@ -28,13 +26,7 @@ class ESTOPMOTION_OT_load_frame(EStopOperator, bpy.types.Operator):
         scene = context.scene
         if scene.camera is None or scene.camera.type != 'CAMERA':
             raise EStopError("The scene has no camera: add one first.")
-        path = bpy.path.abspath(self.filepath)
-        if not os.path.isfile(path):
-            raise EStopError(f"There is no frame at '{self.filepath}'.")
-        try:
-            image = bpy.data.images.load(path, check_existing=True)
-        except RuntimeError as error:
-            raise EStopError(f"Blender cannot read '{self.filepath}' as an image: {error}.") from error
+        image = mesh_bridge.load_image(self.filepath, "frame")
         data = scene.camera.data
         background = data.background_images[0] if len(data.background_images) else data.background_images.new()
         background.image = image

@@ -1,11 +1,9 @@
-import os
-
 import bpy
 from mathutils import Vector
 
 from ..core.errors import EStopError
 from ..core.frames import plates_for_frames, sequence_files
-from ..estopmotion_addon import shape_key_animation
+from ..estopmotion_addon import mesh_bridge, shape_key_animation
 from ..estopmotion_addon.compositor import render_over_plate
 from .base import EStopOperator
 from .interpolate import BOIL_KEY, TARGET_KEY, is_own_key
@@ -38,16 +36,8 @@ class ESTOPMOTION_OT_setup_compositing(EStopOperator, bpy.types.Operator):
         return self.execute(context)
 
     def run(self, context):
-        path = bpy.path.abspath(self.plate)
-        if not os.path.isfile(path):
-            raise EStopError(f"There is no frame at '{self.plate}': pick the original frame's image file.")
-        try:
-            image = bpy.data.images.load(path, check_existing=True)
-        except RuntimeError as error:
-            raise EStopError(f"Blender cannot read '{self.plate}' as an image: {error}.") from error
-        if image.size[0] == 0 or image.size[1] == 0:
-            raise EStopError(f"'{self.plate}' has no pixels: pick another frame.")
-        files = sequence_files(path)
+        image = mesh_bridge.load_image(self.plate, "frame")
+        files = sequence_files(bpy.path.abspath(self.plate))
         scene = context.scene
         figure = context.active_object
         if self.shadow_catcher and (figure is None or figure.type != 'MESH'):
@@ -76,10 +66,9 @@ class ESTOPMOTION_OT_setup_compositing(EStopOperator, bpy.types.Operator):
                              "found: name them as a numbered sequence, one per key pose.")
         clean = None
         if self.inbetweens == 'CLEAN':
-            path = bpy.path.abspath(self.clean_plate)
-            if not os.path.isfile(path):
+            if not self.clean_plate:
                 raise EStopError("Pick the clean plate (the set without the figure) for the in-between frames.")
-            clean = bpy.data.images.load(path, check_existing=True)
+            clean = mesh_bridge.load_image(self.clean_plate, "clean plate")
             if tuple(clean.size) != tuple(image.size):
                 raise EStopError(f"The clean plate is {clean.size[0]}x{clean.size[1]}, the frames "
                                  f"{image.size[0]}x{image.size[1]}: they must match.")
