@@ -129,7 +129,7 @@ def test_job_runs_in_a_worker_and_cancels(extension):
 
 def test_picking_a_transformed_object_and_landmark_warnings(two_tetrahedra, extension):
     from estopmotion.estopmotion_addon import overlay
-    from estopmotion.operators.pick_landmarks import pick_on_object
+    from estopmotion.operators.clicking import pick_on_object
 
     source, target = two_tetrahedra
     target.location = (5.0, 0.0, 0.0)
