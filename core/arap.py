@@ -23,6 +23,7 @@ from scipy.sparse.linalg import splu
 from .elementwise import chunks, cross_rows
 from .errors import EStopError
 from .meshcheck import as_faces, as_vertices, bounding_box_diagonal
+from .metrics import vertex_areas
 from .ordering import nested_dissection_order
 
 # Relative size below which a triangle counts as degenerate (its normal and
@@ -139,7 +140,7 @@ class ArapInterpolator:
         self._lu = splu(system, permc_spec="NATURAL", diag_pivot_thresh=0.0,
                         options={"SymmetricMode": True}) if m else None
 
-        mass = _vertex_mass(W0, Fw, n) + _vertex_mass(W1, Fw, n)
+        mass = vertex_areas(W0, Fw) + vertex_areas(W1, Fw)
         comp_mass = np.bincount(component, weights=mass, minlength=n_comp)
         self._mass = np.where(comp_mass[component] > 0, mass, 1.0)  # all-degenerate parts: plain mean
         self._component, self._n_comp = component, n_comp
@@ -208,14 +209,6 @@ class ArapInterpolator:
         # Column c: the gradient of coordinate c on every face, in igl.grad's
         # row order (all faces' d/dx, then d/dy, then d/dz).
         return out.reshape(-1, 3)
-
-
-def _vertex_mass(V, F, n):
-    """Barycentric vertex areas (a third of each incident triangle)."""
-    if len(F) == 0:
-        return np.zeros(n)
-    area = 0.5 * igl.doublearea(V, F)
-    return np.bincount(F.ravel(), weights=np.repeat(area / 3.0, 3), minlength=n)
 
 
 def _face_rotations_and_stretches(V0, V1, F):

@@ -29,6 +29,15 @@ def area_and_volume(vertices, faces):
     return float(area), float(volume)
 
 
+def vertex_areas(vertices, faces):
+    """Barycentric vertex areas: a third of each incident triangle's area (0 for loose vertices)."""
+    V = np.asarray(vertices, dtype=np.float64)
+    F = np.asarray(faces, dtype=np.int64)
+    if len(F) == 0:
+        return np.zeros(len(V))
+    return np.bincount(F.ravel(), weights=np.repeat(igl.doublearea(V, F) / 6.0, 3), minlength=len(V))
+
+
 def surface_area(vertices, faces):
     return area_and_volume(vertices, faces)[0]
 

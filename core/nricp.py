@@ -29,6 +29,7 @@ from scipy.sparse.linalg import splu
 
 from .errors import EStopError
 from .meshcheck import as_faces, as_vertices, bounding_box_diagonal
+from .metrics import surface_area, vertex_areas
 from .ordering import nested_dissection_order
 
 
@@ -219,7 +220,7 @@ class _Target:
         self.tree.init(V, F)
         self.face_normals = igl.per_face_normals(V, F, np.array([0.0, 0.0, 1.0]))
         self.vertex_normals = igl.per_vertex_normals(V, F)
-        self.mass = _vertex_areas(V, F)
+        self.mass = vertex_areas(V, F)
         boundary = np.zeros(len(V), dtype=bool)
         edges = igl.boundary_facets(F)[0]
         boundary[edges.ravel()] = True
@@ -255,7 +256,7 @@ def _similarity(Vs, Fs, target, pairs, diagonal):
         return float(s), R.T, t  # igl fits s * X @ R + t on row vectors
     # Without landmarks the scale comes from the areas and only a rigid motion is fitted:
     # with a free scale, ICP can shrink anything onto any surface.
-    scale = np.sqrt(_area(target.V, target.F) / _area(Vs, Fs))
+    scale = np.sqrt(surface_area(target.V, target.F) / surface_area(Vs, Fs))
     cs, ct = Vs.mean(axis=0), target.V.mean(axis=0)
     axes_s, axes_t = _principal_axes(Vs - cs), _principal_axes(target.V - ct)
     best = None
@@ -294,15 +295,6 @@ def _rigid_icp(V, R, t, target, iterations=20):
     return R, t
 
 
-def _area(V, F):
-    return igl.doublearea(V, F).sum() / 2
-
-
-def _vertex_areas(V, F):
-    """A third of the area of each incident triangle (0 for loose vertices)."""
-    return np.bincount(F.ravel(), weights=np.repeat(igl.doublearea(V, F) / 6.0, 3), minlength=len(V))
-
-
 def _arap_warp(X, F, handles, positions, referenced, iterations=20):
     """As-rigid-as-possible deformation of (X, F) moving vertices ``handles`` to ``positions``.
 
@@ -336,7 +328,7 @@ class _ArapRegulariser:
         self.edge_vectors = P[i] - P[j]
         self.referenced = np.zeros(n, dtype=bool)
         self.referenced[F.ravel()] = True
-        mass = _vertex_areas(P, F)
+        mass = vertex_areas(P, F)
         self.mass = mass / mass[self.referenced].mean()
         # Loose vertices have no neighbours: hold them where they are, weakly.
         self.anchor = np.where(self.referenced, 0.0, 1.0)

@@ -9,6 +9,8 @@ running it again updates the graph instead of adding to it.
 
 import bpy
 
+from .shape_key_animation import channelbag
+
 TREE_NAME = "EStop Compositing"
 
 
@@ -104,12 +106,7 @@ def _set_switch(switch, on, frame):
 
 
 def _animation_curves(tree):
-    from bpy_extras import anim_utils
-
-    anim = tree.animation_data
-    if anim is None or anim.action is None or anim.action_slot is None:
-        return None, []
-    bag = anim_utils.action_get_channelbag_for_slot(anim.action, anim.action_slot)
+    bag = channelbag(tree)
     return bag, [] if bag is None else [c for c in bag.fcurves if c.data_path.startswith('nodes["EStop ')]
 
 

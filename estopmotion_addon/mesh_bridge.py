@@ -69,8 +69,7 @@ def require_same_connectivity(source, target):
         raise EStopError(
             f"Source and target must share connectivity ({n0:,} vs {n1:,} vertices): register them first."
         )
-    (t0, c0), (t1, c1) = polygon_signature(source, "source"), polygon_signature(target, "target")
-    if not (np.array_equal(t0, t1) and np.array_equal(c0, c1)):
+    if not same_connectivity(source, target):
         raise EStopError(
             f"Source and target both have {n0:,} vertices but different faces, so they do not share "
             "connectivity: register them first."

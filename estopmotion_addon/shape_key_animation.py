@@ -11,8 +11,9 @@ def _value_path(name):
     return f'key_blocks["{name}"].value'
 
 
-def _channelbag(key):
-    anim = key.animation_data
+def channelbag(data):
+    """The F-curves' channelbag of an ID's slotted action (None before anything is keyed)."""
+    anim = data.animation_data
     if anim is None or anim.action is None or anim.action_slot is None:
         return None
     return anim_utils.action_get_channelbag_for_slot(anim.action, anim.action_slot)
@@ -20,7 +21,7 @@ def _channelbag(key):
 
 def remove_value_curves(key, names):
     """Deletes the F-curves animating the values of the named shape keys (others are untouched)."""
-    bag = _channelbag(key)
+    bag = channelbag(key)
     if bag is None:
         return
     paths = {_value_path(name) for name in names}
@@ -35,7 +36,7 @@ def key_values_stepped(key, keyframes_by_name):
         # The first insert creates the action, its slot and the F-curve in any Blender version.
         block.value = frames[0][1]
         block.keyframe_insert("value", frame=frames[0][0])
-        curve = _channelbag(key).fcurves.find(_value_path(name))
+        curve = channelbag(key).fcurves.find(_value_path(name))
         points = curve.keyframe_points
         points.add(len(frames) - 1)
         points.foreach_set("co", np.array(frames, dtype=np.float32).ravel())
@@ -84,7 +85,7 @@ def shown_pose_times(key, frames, pose_time):
     ``pose_time(name)`` gives a shape key's time (None: not a pose of the shot);
     the rest shape, shown when none is on, is time 0.
     """
-    bag = _channelbag(key)
+    bag = channelbag(key)
     curves = []
     if bag is not None:
         for curve in bag.fcurves:
