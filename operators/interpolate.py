@@ -5,6 +5,7 @@ import numpy as np
 
 from ..core.arap import ArapInterpolator, linear_interpolate
 from ..core.errors import EStopError
+from ..core.meshcheck import bounding_box_diagonal
 from ..core.metrics import distortion_report
 from ..core.timing import boil_displacement
 from ..estopmotion_addon import mesh_bridge, shape_key_animation
@@ -30,7 +31,7 @@ def boil_of(operator, V, F):
     """(key name, displacement, seed) for ``write_stepped_poses``, or None without boil."""
     if not (operator.boil > 0 and operator.keyframe):
         return None
-    size = float(np.linalg.norm(np.ptp(V, axis=0)))
+    size = bounding_box_diagonal(V)
     return BOIL_KEY, boil_displacement(V, F, operator.boil * size, operator.boil_seed), operator.boil_seed
 
 

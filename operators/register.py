@@ -1,8 +1,8 @@
 import bpy
-import numpy as np
 
 from ..core.errors import EStopError
 from ..core.landmarks import landmark_warnings
+from ..core.meshcheck import bounding_box_diagonal
 from ..core.metrics import heat_colours
 from ..core.nricp import register_nricp
 from ..estopmotion_addon import mesh_bridge
@@ -62,7 +62,7 @@ def write_registration(operator, context, source_name, target_name, result):
     if len(source.data.vertices) != len(result.vertices):
         raise EStopError(f"'{source_name}' changed while it was being registered: run Register again.")
     mesh_bridge.write_shape_keys(source, [(REGISTERED_KEY, result.vertices)])
-    diagonal = float(np.linalg.norm(np.ptp(result.vertices, axis=0)))
+    diagonal = bounding_box_diagonal(result.vertices)
     mesh_bridge.write_point_colours(source, DISTANCE_COLOURS, heat_colours(result.distances, 0.01 * diagonal))
     rmse, hausdorff = result.rmse, result.hausdorff
     state = context.scene.estopmotion
