@@ -9,13 +9,8 @@ from ..core.landmarks import load_landmarks
 from ..core.nricp import register_nricp
 from ..estopmotion_addon import mesh_bridge, shape_key_animation
 from .base import EStopOperator, remove_active_item
-from .interpolate import StepTiming, boil_of, inbetween_key_name, is_own_key
+from .interpolate import StepTiming, boil_of, inbetween_key_name, is_own_key, pose_time
 from .job_operator import JobOperator
-
-
-def is_key_pose_name(name):
-    """Key poses sit at whole shot times: "EStop 2.000"."""
-    return name.endswith(".000")
 
 
 class ESTOPMOTION_OT_add_key_pose(EStopOperator, bpy.types.Operator):
@@ -107,7 +102,7 @@ class ESTOPMOTION_OT_register_chain(StepTiming, JobOperator, bpy.types.Operator)
         boil = boil_of(self, Vs, Fs)
 
         def finish(context, named):
-            holds = [hold] + [hold if is_key_pose_name(name) else None for name, _ in named]
+            holds = [hold] + [hold if pose_time(name) % 1 == 0 else None for name, _ in named]  # key poses: whole times
             shape_key_animation.write_stepped_poses(context.scene, bpy.data.objects[base_name], named, is_own_key,
                                                     frame_start, frame_step, holds, boil)
             self.report({'INFO'}, f"Shot on '{base_name}': {len(targets) + 1} key poses, {len(named)} shape keys")

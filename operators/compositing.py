@@ -6,7 +6,7 @@ from ..core.frames import plates_for_frames, sequence_files
 from ..estopmotion_addon import mesh_bridge, shape_key_animation
 from ..estopmotion_addon.compositor import render_over_plate
 from .base import EStopOperator
-from .interpolate import BOIL_KEY, TARGET_KEY, is_own_key
+from .interpolate import is_own_key, pose_time
 
 
 class ESTOPMOTION_OT_setup_compositing(EStopOperator, bpy.types.Operator):
@@ -95,15 +95,6 @@ def shadow_catcher_under(obj, scene):
     plane.scale = (size, size, 1.0)
     plane.is_shadow_catcher = True
     return plane
-
-
-def pose_time(name):
-    """A shape key's time along the shot ("EStop 0.250" 0.25, "EStop target" 1), or None."""
-    if name == TARGET_KEY:
-        return 1.0
-    if is_own_key(name) and name != BOIL_KEY:
-        return float(name.split()[1])
-    return None
 
 
 CLASSES = (ESTOPMOTION_OT_setup_compositing,)

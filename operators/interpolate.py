@@ -22,6 +22,15 @@ def inbetween_key_name(t):
     return f"EStop {t:.3f}"
 
 
+def pose_time(name):
+    """A shape key's time along the shot ("EStop 0.250" 0.25, "EStop target" 1), or None."""
+    if name == TARGET_KEY:
+        return 1.0
+    if is_own_key(name) and name != BOIL_KEY:
+        return float(name.split()[1])
+    return None
+
+
 def is_own_key(name):
     """Keys this operator writes (and replaces on a rerun); never the user's, nor other steps' keys."""
     return _OWN_KEY.fullmatch(name) is not None
