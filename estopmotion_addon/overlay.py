@@ -19,7 +19,8 @@ def _world_points(obj, indices):
     return V @ M[:3, :3].T + M[:3, 3]
 
 
-def _pairs(context):
+def landmark_pairs(context):
+    """World positions of the landmark pairs' source and target vertices, or None without any."""
     state = context.scene.estopmotion
     source, target = state.landmark_source, state.landmark_target
     if source is None or target is None or not len(state.landmarks):
@@ -29,11 +30,47 @@ def _pairs(context):
     return _world_points(source, s), _world_points(target, t)
 
 
+def overlay_labels(context):
+    """The overlay's text as (text, region x, region y of what it marks): each landmark's number at its marker on
+    both meshes and, in the camera view, each clicked frame point (+n) and where its vertex projects
+    now (o), so a bad click stands out."""
+    from bpy_extras.view3d_utils import location_3d_to_region_2d
+
+    region, view = context.region, context.region_data
+    labels = []
+    pairs = landmark_pairs(context)
+    for points in pairs or ():
+        for i, p in enumerate(points):
+            xy = location_3d_to_region_2d(region, view, p)
+            if xy is not None:
+                labels.append((str(i + 1), xy.x, xy.y))
+    state, scene = context.scene.estopmotion, context.scene
+    if (scene.camera is None or state.alignment_mesh is None or not len(state.image_points)
+            or view.view_perspective != 'CAMERA'):
+        return labels
+    camera = scene.camera
+    corners = [location_3d_to_region_2d(region, view, camera.matrix_world @ c)
+               for c in camera.data.view_frame(scene=scene)]
+    if any(c is None for c in corners):
+        return labels
+    xs, ys = [c.x for c in corners], [c.y for c in corners]
+    width, height = scene.render.resolution_x, scene.render.resolution_y
+    vertices = _world_points(state.alignment_mesh, np.array([p.vertex for p in state.image_points]))
+    for i, (point, vertex) in enumerate(zip(state.image_points, vertices)):
+        x = min(xs) + point.u / width * (max(xs) - min(xs))
+        y = max(ys) - point.v / height * (max(ys) - min(ys))
+        labels.append((f"+{i + 1}", x, y))
+        projected = location_3d_to_region_2d(region, view, vertex)
+        if projected is not None:
+            labels.append(("o", projected.x, projected.y))
+    return labels
+
+
 def _draw_3d():
     import gpu
     from gpu_extras.batch import batch_for_shader
 
-    pairs = _pairs(bpy.context)
+    pairs = landmark_pairs(bpy.context)
     if pairs is None:
         return
     a, b = pairs
@@ -49,52 +86,16 @@ def _draw_3d():
         batch.draw(shader)
 
 
-def _draw_image_points(context):
-    """In the camera view: each clicked frame point (+) and where its vertex projects now (o)."""
+def _draw_labels():
     import blf
-    from bpy_extras.view3d_utils import location_3d_to_region_2d
 
-    state, scene = context.scene.estopmotion, context.scene
-    if (scene.camera is None or state.alignment_mesh is None or not len(state.image_points)
-            or context.region_data.view_perspective != 'CAMERA'):
-        return
-    camera = scene.camera
-    corners = [location_3d_to_region_2d(context.region, context.region_data, camera.matrix_world @ c)
-               for c in camera.data.view_frame(scene=scene)]
-    if any(c is None for c in corners):
-        return
-    xs, ys = [c.x for c in corners], [c.y for c in corners]
-    width, height = scene.render.resolution_x, scene.render.resolution_y
-    vertices = _world_points(state.alignment_mesh, np.array([p.vertex for p in state.image_points]))
-    for i, (point, vertex) in enumerate(zip(state.image_points, vertices)):
-        x = min(xs) + point.u / width * (max(xs) - min(xs))
-        y = max(ys) - point.v / height * (max(ys) - min(ys))
-        blf.position(0, x - 4, y - 6, 0)
-        blf.draw(0, f"+{i + 1}")
-        projected = location_3d_to_region_2d(context.region, context.region_data, vertex)
-        if projected is not None:
-            blf.position(0, projected.x - 4, projected.y - 6, 0)
-            blf.draw(0, "o")
-
-
-def _draw_numbers():
-    import blf
-    from bpy_extras.view3d_utils import location_3d_to_region_2d
-
-    context = bpy.context
-    if context.region_data is None:
+    if bpy.context.region_data is None:
         return
     blf.size(0, 14)
-    _draw_image_points(context)
-    pairs = _pairs(context)
-    if pairs is None:
-        return
-    for points in pairs:
-        for i, p in enumerate(points):
-            xy = location_3d_to_region_2d(context.region, context.region_data, p)
-            if xy is not None:
-                blf.position(0, xy[0] + 6, xy[1] + 6, 0)
-                blf.draw(0, str(i + 1))
+    for text, x, y in overlay_labels(bpy.context):
+        dx, dy = (6, 6) if text.isdigit() else (-4, -6)  # numbers beside their marker, symbols centred
+        blf.position(0, x + dx, y + dy, 0)
+        blf.draw(0, text)
 
 
 def install():
@@ -102,7 +103,7 @@ def install():
         return
     space = bpy.types.SpaceView3D
     _handles.append(space.draw_handler_add(_draw_3d, (), 'WINDOW', 'POST_VIEW'))
-    _handles.append(space.draw_handler_add(_draw_numbers, (), 'WINDOW', 'POST_PIXEL'))
+    _handles.append(space.draw_handler_add(_draw_labels, (), 'WINDOW', 'POST_PIXEL'))
 
 
 def uninstall():

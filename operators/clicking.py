@@ -1,4 +1,8 @@
-"""Modal click-in-pairs operators: click one thing, then its match, and so on (landmarks, image points)."""
+"""Modal click-in-pairs operators: click one thing, then its match, and so on (landmarks, image points).
+
+The loop lives in a plain class, ``PairClicks``, that the operator hands its events to: Blender's
+bpy module cannot deliver window events, so tests drive a session with the same code the modal runs.
+"""
 
 import numpy as np
 from bpy_extras import view3d_utils
@@ -23,25 +27,18 @@ def click_ray(context, xy):
     return view3d_utils.region_2d_to_origin_3d(region, view, xy), view3d_utils.region_2d_to_vector_3d(region, view, xy)
 
 
-class ClickPairs(EStopOperator):
-    """The modal loop of both pickers. Left click: the first half of a pair, then the second;
-    Ctrl+Z drops the half-made pair or the last one; Esc or right-click ends; anything else
-    navigates the view. Subclasses implement ``start`` (may raise EStopError), ``first``
-    and ``second`` (a click's value, or None after reporting a miss), ``add(context, a, b)``,
-    ``items(context)`` (the list the pairs go to), ``prompt(context)`` and optionally ``done``."""
+class PairClicks:
+    """One click-in-pairs session. Left click: the first half of a pair, then the second; Ctrl+Z
+    drops the half-made pair or the last one; Esc or right-click ends; anything else navigates.
 
-    bl_options = {'REGISTER', 'UNDO'}
+    Subclasses implement ``start(context)`` (may raise EStopError), ``first`` and ``second``
+    (a click's value, or None after reporting a miss), ``add(context, a, b)``, ``items(context)``
+    (the list the pairs go to), ``prompt(context)`` and optionally ``done(context)``."""
 
-    def invoke(self, context, event):
-        try:
-            self.start(context)
-        except EStopError as error:
-            self.report({'ERROR'}, str(error))
-            return {'CANCELLED'}
-        self.pending = None
-        context.window_manager.modal_handler_add(self)
+    def __init__(self, context, report):
+        self.report, self.pending = report, None
+        self.start(context)
         self._status(context)
-        return {'RUNNING_MODAL'}
 
     def _status(self, context):
         context.area.header_text_set(f"{self.prompt(context)}   Ctrl+Z: undo last   Esc / right-click: done")
@@ -49,7 +46,8 @@ class ClickPairs(EStopOperator):
     def done(self, context):
         pass
 
-    def modal(self, context, event):
+    def handle(self, context, event):
+        """The modal step for one event: Blender's operator return set."""
         context.area.tag_redraw()
         if event.value != 'PRESS':
             return {'PASS_THROUGH'}
@@ -73,6 +71,25 @@ class ClickPairs(EStopOperator):
                     self.add(context, self.pending, second)
                     self.pending = None
         else:
-            return {'PASS_THROUGH'}  # navigate the view as usual
+            return {'PASS_THROUGH'}
         self._status(context)
         return {'RUNNING_MODAL'}
+
+
+class ClickPairs(EStopOperator):
+    """The modal operator shell of a ``PairClicks`` session (subclasses set ``session_class``)."""
+
+    bl_options = {'REGISTER', 'UNDO'}
+    session_class = PairClicks
+
+    def invoke(self, context, event):
+        try:
+            self.session = self.session_class(context, self.report)
+        except EStopError as error:
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        context.window_manager.modal_handler_add(self)
+        return {'RUNNING_MODAL'}
+
+    def modal(self, context, event):
+        return self.session.handle(context, event)

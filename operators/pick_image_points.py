@@ -6,26 +6,10 @@ from bpy_extras import view3d_utils
 from ..core.camera import frame_pixel
 from ..core.errors import EStopError
 from ..estopmotion_addon import mesh_bridge
-from .clicking import ClickPairs, click_ray, pick_on_object
+from .clicking import ClickPairs, PairClicks, click_ray, pick_on_object
 
 
-class ESTOPMOTION_OT_pick_image_points(ClickPairs, bpy.types.Operator):
-    """In the camera view, click a point of the frame, then the mesh vertex it shows, and so on. Ctrl+Z removes the last pair; Esc or right-click ends"""
-
-    bl_idname = "estopmotion.pick_image_points"
-    bl_label = "Pick Image Points"
-
-    @classmethod
-    def poll(cls, context):
-        space = context.space_data
-        if context.area is None or context.area.type != 'VIEW_3D' or space.region_3d.view_perspective != 'CAMERA':
-            cls.poll_message_set("Look through the scene camera (Numpad 0) in a 3D viewport")
-            return False
-        return context.scene.camera is not None
-
-    def run(self, context):
-        raise EStopError("Pick Image Points is interactive; scripts use estopmotion.add_image_point.")
-
+class ImagePointClicks(PairClicks):
     def start(self, context):
         obj = context.active_object
         if obj is None or obj.type != 'MESH':
@@ -59,6 +43,25 @@ class ESTOPMOTION_OT_pick_image_points(ClickPairs, bpy.types.Operator):
     def add(self, context, pixel, vertex):
         point = self.items(context).add()
         (point.u, point.v), point.vertex = pixel, vertex
+
+
+class ESTOPMOTION_OT_pick_image_points(ClickPairs, bpy.types.Operator):
+    """In the camera view, click a point of the frame, then the mesh vertex it shows, and so on. Ctrl+Z removes the last pair; Esc or right-click ends"""
+
+    bl_idname = "estopmotion.pick_image_points"
+    bl_label = "Pick Image Points"
+    session_class = ImagePointClicks
+
+    @classmethod
+    def poll(cls, context):
+        space = context.space_data
+        if context.area is None or context.area.type != 'VIEW_3D' or space.region_3d.view_perspective != 'CAMERA':
+            cls.poll_message_set("Look through the scene camera (Numpad 0) in a 3D viewport")
+            return False
+        return context.scene.camera is not None
+
+    def run(self, context):
+        raise EStopError("Pick Image Points is interactive; scripts use estopmotion.add_image_point.")
 
 
 CLASSES = (ESTOPMOTION_OT_pick_image_points,)

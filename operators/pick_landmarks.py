@@ -4,27 +4,12 @@ import bpy
 
 from ..core.errors import EStopError
 from ..estopmotion_addon import mesh_bridge
-from .clicking import ClickPairs, click_ray, pick_on_object
+from .clicking import ClickPairs, PairClicks, click_ray, pick_on_object
 from .landmarks import add_pair, refresh_landmark_state
 from .pairing import source_and_target
 
 
-class ESTOPMOTION_OT_pick_landmarks(ClickPairs, bpy.types.Operator):
-    """Click a vertex on the source, then the matching one on the target, and so on. Ctrl+Z removes the last pair; Esc or right-click ends"""
-
-    bl_idname = "estopmotion.pick_landmarks"
-    bl_label = "Pick Landmarks"
-
-    @classmethod
-    def poll(cls, context):
-        if context.area is None or context.area.type != 'VIEW_3D':
-            cls.poll_message_set("Run it from the 3D viewport")
-            return False
-        return context.mode == 'OBJECT'
-
-    def run(self, context):
-        raise EStopError("Pick Landmarks is interactive (click in the viewport); scripts use estopmotion.add_landmark.")
-
+class LandmarkClicks(PairClicks):
     def start(self, context):
         self.source, self.target = source_and_target(context)
         self.meshes = {obj.name: (mesh_bridge.vertex_array(obj), mesh_bridge.triangle_array(obj))
@@ -55,6 +40,24 @@ class ESTOPMOTION_OT_pick_landmarks(ClickPairs, bpy.types.Operator):
 
     def done(self, context):
         refresh_landmark_state(context, (self.source, self.target))
+
+
+class ESTOPMOTION_OT_pick_landmarks(ClickPairs, bpy.types.Operator):
+    """Click a vertex on the source, then the matching one on the target, and so on. Ctrl+Z removes the last pair; Esc or right-click ends"""
+
+    bl_idname = "estopmotion.pick_landmarks"
+    bl_label = "Pick Landmarks"
+    session_class = LandmarkClicks
+
+    @classmethod
+    def poll(cls, context):
+        if context.area is None or context.area.type != 'VIEW_3D':
+            cls.poll_message_set("Run it from the 3D viewport")
+            return False
+        return context.mode == 'OBJECT'
+
+    def run(self, context):
+        raise EStopError("Pick Landmarks is interactive (click in the viewport); scripts use estopmotion.add_landmark.")
 
 
 CLASSES = (ESTOPMOTION_OT_pick_landmarks,)
