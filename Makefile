@@ -8,7 +8,7 @@ BLENDER_EXT = $(VENV52)/bin/python $(wildcard $(VENV52)/lib/python3.13/site-pack
 PYTEST_ARGS ?=
 VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' blender_manifest.toml)
 
-.PHONY: setup test demo bench bench-nricp bench-camera extension clean
+.PHONY: setup test demo bench bench-nricp bench-camera bench-recon extension clean
 setup: $(VENV52)/.installed $(VENV45)/.installed
 
 $(VENV52)/.installed: requirements/bpy52.txt
@@ -46,6 +46,9 @@ bench: $(VENV52)/.installed
 
 bench-camera: $(VENV52)/.installed
 	$(VENV52)/bin/python scripts/bench_camera.py
+
+bench-recon: $(VENV52)/.installed
+	$(VENV52)/bin/python scripts/bench_recon.py
 
 bench-nricp: $(VENV52)/.installed
 	$(VENV52)/bin/pip install --quiet -r requirements/bench.txt

@@ -120,3 +120,68 @@ def heat_colours(values, high):
     """RGBA rows of a heat map (libigl's jet): 0 blue, ``high`` and beyond red."""
     x = np.clip(np.asarray(values, dtype=np.float64) / max(high, 1e-300), 0.0, 1.0)
     return np.hstack([igl.colormap(igl.JET, x, False), np.ones((len(x), 1))])
+
+
+def surface_samples(vertices, faces, count, seed=0):
+    """``count`` points spread uniformly over the surface (by area)."""
+    V = np.asarray(vertices, dtype=np.float64)
+    F = np.asarray(faces, dtype=np.int64)
+    rng = np.random.default_rng(seed)
+    area = igl.doublearea(V, F)
+    face = rng.choice(len(F), count, p=area / area.sum())
+    r1, r2 = np.sqrt(rng.random(count)), rng.random(count)
+    a, b, c = V[F[face, 0]], V[F[face, 1]], V[F[face, 2]]
+    return (1 - r1)[:, None] * a + (r1 * (1 - r2))[:, None] * b + (r1 * r2)[:, None] * c
+
+
+@dataclass(frozen=True)
+class SurfaceComparison:
+    chamfer: float      # mean of the two mean nearest-sample distances
+    precision: float    # share of the result's samples within ``threshold`` of the truth
+    recall: float       # share of the truth's samples within ``threshold`` of the result
+    f_score: float
+    threshold: float
+
+
+def compare_surfaces(vertices, faces, true_vertices, true_faces, threshold, samples=250_000, seed=0):
+    """Chamfer distance and F-score of a reconstruction against the true surface, from
+    ``samples`` area-uniform points on each (so the truth against itself is not exactly 0)."""
+    from scipy.spatial import cKDTree
+
+    mine = surface_samples(vertices, faces, samples, seed)
+    truth = surface_samples(true_vertices, true_faces, samples, seed + 1)
+    to_truth = cKDTree(truth).query(mine, workers=-1)[0]
+    to_mine = cKDTree(mine).query(truth, workers=-1)[0]
+    precision, recall = float((to_truth < threshold).mean()), float((to_mine < threshold).mean())
+    f = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
+    return SurfaceComparison(0.5 * (to_truth.mean() + to_mine.mean()), precision, recall, f, threshold)
+
+
+def mesh_mask(vertices, faces, camera):
+    """Pixels a mesh covers in a camera (dict K, R, t, width, height; x_cam = R X + t): its
+    triangles filled. A loop over the triangles, each within its own box: meant for cleaned
+    meshes of a few thousand faces."""
+    V, F = np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64)
+    h, w = int(camera["height"]), int(camera["width"])
+    Xc = V @ np.asarray(camera["R"]).T + np.asarray(camera["t"])
+    uvw = Xc @ np.asarray(camera["K"]).T
+    u, v = uvw[:, 0] / uvw[:, 2], uvw[:, 1] / uvw[:, 2]
+    mask = np.zeros((h, w), dtype=bool)
+    for a, b, c in F:
+        pu, pv = u[[a, b, c]], v[[a, b, c]]
+        x0, x1 = max(int(np.ceil(pu.min() - 0.5)), 0), min(int(np.floor(pu.max() - 0.5)), w - 1)
+        y0, y1 = max(int(np.ceil(pv.min() - 0.5)), 0), min(int(np.floor(pv.max() - 0.5)), h - 1)
+        if x1 < x0 or y1 < y0:
+            continue
+        d = (pv[1] - pv[2]) * (pu[0] - pu[2]) + (pu[2] - pu[1]) * (pv[0] - pv[2])
+        if abs(d) < 1e-12:
+            continue
+        X, Y = np.meshgrid(np.arange(x0, x1 + 1) + 0.5, np.arange(y0, y1 + 1) + 0.5)  # pixel centres
+        l0 = ((pv[1] - pv[2]) * (X - pu[2]) + (pu[2] - pu[1]) * (Y - pv[2])) / d
+        l1 = ((pv[2] - pv[0]) * (X - pu[2]) + (pu[0] - pu[2]) * (Y - pv[2])) / d
+        mask[y0:y1 + 1, x0:x1 + 1] |= (l0 >= 0) & (l1 >= 0) & (l0 + l1 <= 1)
+    return mask
+
+
+def mask_iou(a, b):
+    return float((a & b).sum() / max((a | b).sum(), 1))

@@ -91,3 +91,60 @@ def _orient_outward(V, F):
     e = np.einsum("ij,ij->i", V[F[:, 0]], np.cross(V[F[:, 1]], V[F[:, 2]])).sum()
     if e < 0:
         F[:, [1, 2]] = F[:, [2, 1]]
+
+
+def clay_character(resolution=128, seed=3):
+    """A painted clay figure with hollows no silhouette shows: an open mouth, eye sockets and a
+    belly pocket. Returns ``(vertices, faces, colours)``; z is up, the face looks along -y.
+
+    Built as a signed distance field (smooth unions of ellipsoids, hollows subtracted) and
+    meshed by marching cubes; the colours are multi-octave value noise over a clay palette, so
+    photographs of it have the texture stereo matching needs.
+    """
+    import igl
+
+    lo, hi = np.array([-0.75, -0.7, -0.8]), np.array([0.75, 0.7, 1.15])
+    axes = [np.linspace(lo[k], hi[k], resolution) for k in range(3)]
+    z, y, x = np.meshgrid(axes[2], axes[1], axes[0], indexing="ij")  # x fastest, as igl wants
+    P = np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1)
+
+    def ellipsoid(centre, radii):
+        q = (P - centre) / radii
+        return (np.linalg.norm(q, axis=1) - 1.0) * np.min(radii)
+
+    def smooth_union(a, b, k=0.08):
+        h = np.clip(0.5 + 0.5 * (b - a) / k, 0.0, 1.0)
+        return b * (1 - h) + a * h - k * h * (1 - h)
+
+    d = ellipsoid([0, 0, -0.1], [0.5, 0.42, 0.58])
+    d = smooth_union(d, ellipsoid([0, 0, 0.62], [0.36, 0.34, 0.34]))
+    for side in (-1, 1):
+        d = smooth_union(d, ellipsoid([side * 0.3, 0.02, 0.95], [0.13, 0.08, 0.14]), 0.05)  # ears
+        d = smooth_union(d, ellipsoid([side * 0.5, -0.05, -0.05], [0.12, 0.12, 0.3]), 0.06)  # arms
+        d = np.maximum(d, -ellipsoid([side * 0.13, -0.32, 0.72], [0.07, 0.08, 0.06]))       # eye sockets
+    d = np.maximum(d, -ellipsoid([0, -0.34, 0.5], [0.15, 0.17, 0.06]))                     # open mouth
+    d = np.maximum(d, -ellipsoid([0.16, -0.42, -0.2], [0.1, 0.1, 0.07]))                   # belly pocket
+    V, F, _ = igl.marching_cubes(d, P, resolution, resolution, resolution, 0.0)
+    F = F.astype(np.int64)
+    _orient_outward(V, F)
+    return V, F, clay_colours(V, seed)
+
+
+def clay_colours(V, seed=3):
+    """Painted-clay colours for points ``V`` (N, 3): value noise over a few octaves, in [0, 1]."""
+    from scipy.ndimage import map_coordinates
+
+    rng = np.random.default_rng(seed)
+    lo, hi = V.min(axis=0), V.max(axis=0)
+    noise = np.zeros(len(V))
+    for octave, cells in enumerate((6, 14, 32, 64)):
+        grid = rng.random((cells + 1,) * 3)
+        q = (V - lo) / (hi - lo + 1e-12) * cells
+        noise += map_coordinates(grid, q.T, order=1, mode="nearest") * (1.0, 0.8, 0.7, 0.6)[octave]
+    noise = (noise - noise.min()) / (noise.max() - noise.min())
+    # linear RGB: terracotta, ochre, cream and a blue glaze
+    palette = np.array([[0.30, 0.05, 0.02], [0.65, 0.30, 0.07], [0.90, 0.75, 0.40], [0.04, 0.08, 0.35]])
+    position = noise * (len(palette) - 1)
+    k = np.minimum(position.astype(int), len(palette) - 2)
+    w = (position - k)[:, None]
+    return palette[k] * (1 - w) + palette[k + 1] * w

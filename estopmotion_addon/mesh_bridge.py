@@ -126,3 +126,56 @@ def load_image(filepath, what="frame"):
     if image.size[0] == 0 or image.size[1] == 0:
         raise EStopError(f"'{filepath}' has no pixels: pick another {what}.")
     return image
+
+
+def new_mesh(name, V, F, colours=None):
+    """A mesh datablock from triangle arrays (bulk writes), with optional per-vertex colours (N, 3)."""
+    V, F = np.asarray(V), np.asarray(F)
+    mesh = bpy.data.meshes.new(name)
+    mesh.vertices.add(len(V))
+    mesh.vertices.foreach_set("co", V.astype(np.float32).ravel())
+    mesh.loops.add(F.size)
+    mesh.loops.foreach_set("vertex_index", F.astype(np.int32).ravel())
+    mesh.polygons.add(len(F))
+    mesh.polygons.foreach_set("loop_start", np.arange(0, F.size, 3, dtype=np.int32))
+    mesh.polygons.foreach_set("loop_total", np.full(len(F), 3, dtype=np.int32))
+    mesh.update()
+    if colours is not None:
+        rgba = np.concatenate([np.asarray(colours), np.ones((len(V), 1))], axis=1)
+        attribute = mesh.color_attributes.new(PHOTO_COLOURS, 'FLOAT_COLOR', 'POINT')
+        attribute.data.foreach_set("color", rgba.astype(np.float32).ravel())
+        mesh.color_attributes.active_color = attribute
+        mesh.color_attributes.render_color_index = mesh.color_attributes.active_color_index
+        mesh.materials.append(photo_colour_material())
+    return mesh
+
+
+PHOTO_COLOURS = "EStop photo colours"
+
+
+def photo_colour_material():
+    """A material that shows the colour attribute from the photos (EEVEE, Cycles; Workbench
+    shows it with its Attribute colour)."""
+    material = bpy.data.materials.get(PHOTO_COLOURS)
+    if material is not None:
+        return material
+    material = bpy.data.materials.new(PHOTO_COLOURS)
+    if not material.node_tree:  # 4.5 makes the node tree on request; 5.x always has one
+        material.use_nodes = True
+    nodes = material.node_tree.nodes
+    bsdf = next(n for n in nodes if n.bl_idname == 'ShaderNodeBsdfPrincipled')
+    attribute = nodes.new('ShaderNodeVertexColor')
+    attribute.layer_name = PHOTO_COLOURS
+    material.node_tree.links.new(attribute.outputs['Color'], bsdf.inputs['Base Color'])
+    bsdf.inputs['Roughness'].default_value = 0.8  # clay is matte
+    return material
+
+
+def point_colours(obj, name=PHOTO_COLOURS):
+    """The (N, 3) per-vertex colours of a colour attribute, or None when the mesh has none."""
+    attribute = obj.data.color_attributes.get(name)
+    if attribute is None or attribute.domain != 'POINT':
+        return None
+    rgba = np.empty(len(obj.data.vertices) * 4, dtype=np.float32)
+    attribute.data.foreach_get("color", rgba)
+    return rgba.reshape(-1, 4)[:, :3].astype(np.float64)

@@ -11,8 +11,9 @@ from ..core.errors import EStopError
 COLLECTION = "EStop Cameras"
 
 
-def add_photo_cameras(scene, cameras):
-    """One camera per dict {K, R, t, path} (x_cam = R X + t), named after its photo, the photo as background.
+def add_photo_cameras(scene, cameras, collection_name=COLLECTION, prefix=""):
+    """One camera per dict {K, R, t, path} (x_cam = R X + t), named ``prefix`` + its photo's name,
+    the photo as background, in the collection ``collection_name``.
 
     Cameras already there under that name are updated, not added again. All
     photos must have one size, which becomes the render resolution.
@@ -26,13 +27,13 @@ def add_photo_cameras(scene, cameras):
     if len(sizes) != 1:
         raise EStopError(f"The photos have {len(sizes)} different sizes: one camera set needs one size.")
     width, height = sizes.pop()
-    collection = bpy.data.collections.get(COLLECTION) or bpy.data.collections.new(COLLECTION)
+    collection = bpy.data.collections.get(collection_name) or bpy.data.collections.new(collection_name)
     if collection.name not in scene.collection.children:
         scene.collection.children.link(collection)
     made = []
     for camera, image in zip(cameras, images):
         spec = blender_camera(camera["K"], camera["R"], camera["t"], width, height)
-        name = os.path.splitext(os.path.basename(camera["path"]))[0]
+        name = prefix + os.path.splitext(os.path.basename(camera["path"]))[0]
         obj = collection.objects.get(name)
         if obj is None or obj.type != 'CAMERA':
             obj = bpy.data.objects.new(name, bpy.data.cameras.new(name))

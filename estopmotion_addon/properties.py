@@ -37,6 +37,21 @@ class EStopKeyPose(bpy.types.PropertyGroup):
         name="Landmarks", subtype='FILE_PATH',
         description="JSON landmark pairs from the first key pose to this one (empty: align without landmarks)",
     )
+    photo_folder: bpy.props.StringProperty(name="Photos", subtype='DIR_PATH',
+                                           description="Folder with this key pose's photos")
+    photo_count: bpy.props.IntProperty(name="Photo Count", description="Photos found by Import Photos")
+    capture_mode: bpy.props.EnumProperty(
+        name="Capture", default='FREE',
+        items=[('FREE', "Free", "Photos taken by hand around the figure: cameras solved from the photos"),
+               ('TURNTABLE', "Turntable", "The figure turns in front of fixed cameras: photos matched along the turn"),
+               ('CALIBRATED', "Calibrated", "Cameras given in a calibration file")],
+    )
+    photos_per_turn: bpy.props.IntProperty(
+        name="Photos per Turn", default=0, min=0,
+        description="Turntable: photos per revolution, one camera height after the other (0: one ring)")
+    calibration_file: bpy.props.StringProperty(
+        name="Calibration", subtype='FILE_PATH',
+        description="Calibrated: a Middlebury-style *_par.txt (name, K, R, t per photo)")
 
 
 class EStopSceneState(bpy.types.PropertyGroup):
@@ -95,7 +110,17 @@ class EStopSceneState(bpy.types.PropertyGroup):
     export_format: bpy.props.EnumProperty(name="Format", default='GLB', items=EXPORT_FORMATS)
     export_fps: bpy.props.IntProperty(name="Frame Rate", default=12, min=1, max=240,
                                       description="Frames per second of the export (stop motion: often 12)")
+    silhouette_threshold: bpy.props.FloatProperty(
+        name="Silhouette Threshold", default=0.12, min=0.01, max=0.9,
+        description="How far (0-1) a colour must be from the backdrop's to count as the figure")
+    clean_faces: bpy.props.IntProperty(name="Target Faces", default=5000, min=100, soft_max=50000,
+                                       description="Face count of cleaned meshes")
+    stereo: bpy.props.BoolProperty(name="Stereo", default=True,
+                                   description="Match the photos to recover hollows; off: the visual hull alone")
     # Last runs, shown in the panels.
+    last_reconstruction: bpy.props.StringProperty(description="Cameras and timing of the last reconstruction")
+    last_clean_before: bpy.props.StringProperty(description="Topology before the last cleaning")
+    last_clean_after: bpy.props.StringProperty(description="Topology after the last cleaning")
     last_registration: bpy.props.StringProperty(description="Source and target of the last registration")
     last_registration_rmse: bpy.props.FloatProperty(description="RMS distance to the target, scene units")
     last_registration_hausdorff: bpy.props.FloatProperty(description="Two-sided Hausdorff distance, scene units")

@@ -1,3 +1,3 @@
-from . import inbetweens, output, registration, shot
+from . import inbetweens, output, registration, scans, shot
 
-CLASSES = (*inbetweens.CLASSES, *registration.CLASSES, *shot.CLASSES, *output.CLASSES)
+CLASSES = (*scans.CLASSES, *inbetweens.CLASSES, *registration.CLASSES, *shot.CLASSES, *output.CLASSES)

@@ -4,6 +4,7 @@ import pathlib
 import sys
 
 import bpy
+import numpy as np
 import pytest
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2] / "scripts"))
@@ -21,3 +22,22 @@ def empty_file(extension):
     bpy.ops.wm.read_homefile(use_empty=True)
     yield
     bpy.ops.wm.read_homefile(use_empty=True)
+
+
+@pytest.fixture(scope="session")
+def clay_photos(tmp_path_factory, extension):
+    """The clay figure photographed from two rings of 18 cameras at 1024x768 (as in bench-recon), with a Middlebury-style
+    calibration file: (true vertices, faces, cameras, folder, calibration path)."""
+    from core.procedural import clay_character
+    from turntable_scene import render_turntable, ring_cameras
+
+    folder = tmp_path_factory.mktemp("clay_photos")
+    V, F, colours = clay_character()
+    cameras = render_turntable(str(folder), V, F, colours, ring_cameras(1024, 768))
+    calibration = folder / "clay_par.txt"
+    lines = [str(len(cameras))]
+    for c in cameras:
+        values = np.concatenate([c["K"].ravel(), c["R"].ravel(), c["t"]])
+        lines.append(pathlib.Path(c["path"]).name + " " + " ".join(f"{v:.17g}" for v in values))
+    calibration.write_text("\n".join(lines) + "\n")
+    return V, F, cameras, folder, calibration

@@ -44,7 +44,12 @@ import numpy as np  # noqa: E402
 K = np.array([[800.0, 0, 320], [0, 800.0, 240], [0, 0, 1]])
 X = np.random.default_rng(0).normal(size=(10, 3)) + [0, 0, 6]
 camera = solve_camera(project(K, np.eye(3), np.zeros(3), X), X, (640, 480), 800.0)
+# and cleaning runs on the bundled pymeshlab
+bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=3)
+cleaned = bpy.ops.estopmotion.clean_mesh(target_faces=300)
+cleaned_faces = len(bpy.context.active_object.data.polygons)
 import pycolmap  # noqa: E402
+import pymeshlab  # noqa: E402
 import scipy  # noqa: E402
 import igl  # noqa: E402
 
@@ -52,7 +57,8 @@ print("RESULT " + json.dumps({
     "install": sorted(result), "status": sorted(status), "registered": sorted(registered), "keys": keys,
     "package_file": package.__file__, "enabled": module_name in enabled,
     "operator_module": operator_module, "scipy": scipy.__file__, "igl": igl.__file__,
-    "pycolmap": pycolmap.__file__, "camera_rms": camera.rms_px,
+    "pycolmap": pycolmap.__file__, "camera_rms": camera.rms_px, "pymeshlab": pymeshlab.__file__,
+    "cleaned": sorted(cleaned), "cleaned_faces": cleaned_faces,
 }))
 sys.stdout.flush()
 os._exit(0)  # see tests/conftest.py: bpy 4.5 can hang in its exit handlers

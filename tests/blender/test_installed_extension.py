@@ -10,7 +10,7 @@ import sysconfig
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
-BUNDLED = ("scipy", "igl", "libigl", "pycolmap")
+BUNDLED = ("scipy", "igl", "libigl", "pycolmap", "pymeshlab")
 
 
 def built_zip():
@@ -45,6 +45,7 @@ def test_zip_installs_enables_and_runs(tmp_path):
     assert result["status"] == ["FINISHED"] and result["registered"] == ["FINISHED"]
     assert result["keys"] == ["Basis", "EStop 0.250", "EStop 0.500", "EStop 0.750", "EStop target", "EStop registered"]
     assert result["camera_rms"] < 1e-6
+    assert result["cleaned"] == ["FINISHED"] and result["cleaned_faces"] == 300
     # scipy, libigl and pycolmap came from the zip's wheels, for this Python.
-    for module in ("scipy", "igl", "pycolmap"):
+    for module in ("scipy", "igl", "pycolmap", "pymeshlab"):
         assert result[module].startswith(str(tmp_path / "user" / "extensions" / ".local")), result[module]

@@ -1,0 +1,182 @@
+"""Scans to clean key-pose meshes: one watertight 2-manifold at the face count the later steps want.
+
+pymeshlab does the work; this module picks the filters, their order and the fall-back when a
+scan cannot be repaired in place (re-surfacing it by screened Poisson).
+"""
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .errors import EStopError
+from .meshcheck import as_faces, as_vertices
+
+
+@dataclass(frozen=True)
+class MeshReport:
+    """What the panel shows before and after cleaning."""
+
+    vertices: int
+    faces: int
+    boundary_edges: int
+    non_manifold_edges: int
+    non_manifold_vertices: int
+    components: int
+    genus: int
+    watertight: bool
+
+    def as_dict(self):
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class CleanReport:
+    before: MeshReport
+    after: MeshReport
+    resurfaced: bool  # repair in place failed, the surface was rebuilt from the points
+
+
+def _meshset(V, F):
+    import pymeshlab
+
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=V, face_matrix=F.astype(np.int32)))
+    return ms
+
+
+def _report(ms):
+    m = ms.get_topological_measures()
+    manifold = m["is_mesh_two_manifold"] and m["non_two_manifold_vertices"] == 0
+    return MeshReport(
+        vertices=m["vertices_number"], faces=m["faces_number"], boundary_edges=m["boundary_edges"],
+        non_manifold_edges=m["non_two_manifold_edges"], non_manifold_vertices=m["non_two_manifold_vertices"],
+        components=m["connected_components_number"], genus=m["genus"] if manifold else -1,
+        watertight=bool(manifold and m["boundary_edges"] == 0 and m["faces_number"] >= 4),
+    )
+
+
+def mesh_report(vertices, faces):
+    V = as_vertices(vertices)
+    return _report(_meshset(V, as_faces(faces, len(V))))
+
+
+def _arrays(ms):
+    m = ms.current_mesh()
+    return m.vertex_matrix().astype(np.float64), m.face_matrix().astype(np.int64)
+
+
+def _repair(ms):
+    ms.meshing_remove_duplicate_vertices()
+    ms.meshing_remove_duplicate_faces()
+    ms.meshing_remove_null_faces()
+    ms.meshing_remove_unreferenced_vertices()
+    for _ in range(3):  # removing a fin can leave another non-manifold edge behind
+        ms.meshing_repair_non_manifold_edges(method=1)  # split: fins become loose pieces, dropped below
+        ms.meshing_repair_non_manifold_vertices()
+        if _report(ms).non_manifold_edges == 0:
+            break
+    ms.meshing_remove_unreferenced_vertices()
+
+
+def _drop_small_components(ms):
+    faces = ms.current_mesh().face_number()
+    ms.meshing_remove_connected_component_by_face_number(mincomponentsize=max(10, faces // 50))
+    ms.meshing_remove_unreferenced_vertices()
+
+
+def _close_holes(ms):
+    import pymeshlab
+
+    boundary = _report(ms).boundary_edges
+    if boundary:
+        try:
+            ms.meshing_close_holes(maxholesize=boundary + 1, selfintersection=False, refinehole=True)
+        except pymeshlab.PyMeshLabException:
+            pass  # left open: the watertight check below decides what happens next
+
+
+def _resurface(ms):
+    """A closed surface through the scan's points (for scans too broken to repair in place)."""
+    ms.compute_normal_per_vertex()
+    ms.generate_surface_reconstruction_screened_poisson(depth=8, preclean=True)
+    ms.meshing_remove_connected_component_by_face_number(mincomponentsize=ms.current_mesh().face_number() // 10)
+    _repair(ms)
+
+
+def _resize(ms, target_faces):
+    """Even triangles near the target count (isotropic remeshing), then exactly it (quadric collapse)."""
+    import pymeshlab
+
+    area = ms.get_geometric_measures()["surface_area"]
+    edge = 0.9 * np.sqrt(4.0 * area / (np.sqrt(3.0) * target_faces))  # a little short: collapse trims the rest
+    ms.meshing_isotropic_explicit_remeshing(targetlen=pymeshlab.PureValue(edge), iterations=6)
+    if ms.current_mesh().face_number() > target_faces:
+        ms.meshing_decimation_quadric_edge_collapse(targetfacenum=target_faces, preservetopology=True,
+                                                    preservenormal=True, qualitythr=0.5, optimalplacement=True)
+
+
+def clean_mesh(vertices, faces, target_faces=5000):
+    """A scan as one watertight 2-manifold of about ``target_faces`` triangles.
+
+    Removes duplicate and unreferenced vertices, repairs non-manifold edges and vertices,
+    drops small components, closes holes and remeshes to the target. Returns
+    ``(vertices, faces, CleanReport)``; raises EStopError when no closed surface can be made.
+    """
+    V = as_vertices(vertices, "scan")
+    F = as_faces(faces, len(V), "scan")
+    if target_faces < 100:
+        raise EStopError(f"A target of {target_faces} faces is too few for a character: use at least 100.")
+    ms = _meshset(V, F)
+    before = _report(ms)
+    _repair(ms)
+    if ms.current_mesh().face_number() < 4:
+        raise EStopError(f"The scan has only {ms.current_mesh().face_number()} usable faces: "
+                         "import the full scan, not a fragment.")
+    _drop_small_components(ms)
+    _close_holes(ms)
+    resurfaced = not _report(ms).watertight or _report(ms).components != 1
+    if resurfaced:
+        _resurface(ms)
+    _resize(ms, target_faces)
+    _repair(ms)
+    _close_holes(ms)
+    after = _report(ms)
+    if not after.watertight:
+        raise EStopError(
+            f"Could not make the scan watertight ({after.boundary_edges} boundary edges, "
+            f"{after.non_manifold_edges} non-manifold edges are left): fill its large holes in Edit Mode "
+            "or rescan, then clean again.")
+    V, F = _arrays(ms)
+    return V, F, CleanReport(before, after, resurfaced)
+
+
+def load_scan(path):
+    """Vertices, triangles and per-vertex colours (or None) of an OBJ, PLY, STL or glTF scan."""
+    import pymeshlab
+
+    ms = pymeshlab.MeshSet()
+    try:
+        ms.load_new_mesh(str(path))
+    except pymeshlab.PyMeshLabException as error:
+        raise EStopError(f"Could not read the scan '{path}': {error}. Export it as OBJ, PLY, STL or glTF.") from None
+    if ms.mesh_number() > 1:
+        ms.generate_by_merging_visible_meshes()
+    m = ms.current_mesh()
+    if m.face_number() == 0:
+        raise EStopError(f"The scan '{path}' has no faces (a point cloud?): export the meshed scan.")
+    colours = m.vertex_color_matrix()[:, :3].astype(np.float64) if m.has_vertex_color() else None
+    if colours is not None and np.allclose(colours, colours[0]):
+        colours = None  # files without colours load as uniform grey
+    return m.vertex_matrix().astype(np.float64), m.face_matrix().astype(np.int64), colours
+
+
+def transfer_colours(vertices, old_vertices, old_faces, old_colours):
+    """Colours for new vertices from the old surface's colours at their closest points."""
+    import igl
+
+    V, Vo = np.asarray(vertices, dtype=np.float64), np.asarray(old_vertices, dtype=np.float64)
+    Fo = np.asarray(old_faces, dtype=np.int64)
+    _, face, closest = igl.point_mesh_squared_distance(V, Vo, Fo)
+    corners = Fo[face]
+    bary = igl.barycentric_coordinates(closest, Vo[corners[:, 0]], Vo[corners[:, 1]], Vo[corners[:, 2]])
+    return np.clip(np.einsum("ij,ijk->ik", bary, np.asarray(old_colours)[corners]), 0.0, 1.0)

@@ -1,0 +1,92 @@
+"""A key pose's photos: which files, whether they can be used together, and reading them."""
+
+import os
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import EStopError
+
+PHOTO_EXTENSIONS = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
+MIN_PHOTOS = 3
+
+
+def _natural_key(name):
+    return [int(part) if part.isdigit() else part.lower() for part in re.split(r"(\d+)", name)]
+
+
+def photo_files(folder_or_files):
+    """The photos of a folder (or a list of files), in natural order (view2 before view10)."""
+    if isinstance(folder_or_files, (str, os.PathLike)):
+        folder = os.fspath(folder_or_files)
+        if not os.path.isdir(folder):
+            raise EStopError(f"The photo folder '{folder}' does not exist: choose the folder with the key pose's photos.")
+        paths = [os.path.join(folder, name) for name in os.listdir(folder)
+                 if name.lower().endswith(PHOTO_EXTENSIONS) and not name.startswith(".")]
+        if not paths:
+            raise EStopError(f"'{folder}' holds no photos ({', '.join(PHOTO_EXTENSIONS)}): "
+                             "choose the folder the camera wrote to.")
+    else:
+        paths = [os.fspath(p) for p in folder_or_files]
+    return sorted(paths, key=lambda p: _natural_key(os.path.basename(p)))
+
+
+def read_photo(path):
+    """RGB uint8 (H, W, 3), or None when the file is not a readable image."""
+    import pycolmap
+
+    if not os.path.isfile(path):
+        return None
+    bitmap = pycolmap.Bitmap.read(str(path), True)
+    if bitmap is None or bitmap.is_empty:
+        return None
+    return np.asarray(bitmap.to_array(), dtype=np.uint8).reshape(bitmap.height, bitmap.width, 3)
+
+
+@dataclass(frozen=True)
+class PhotoSet:
+    paths: list
+    width: int
+    height: int
+    focal_px: float | None  # from EXIF when every photo has it, in pixels
+
+
+def check_photos(paths, minimum=MIN_PHOTOS):
+    """The photos as one usable set, or an EStopError naming the files that are not."""
+    import pycolmap
+
+    if len(paths) < minimum:
+        raise EStopError(f"{len(paths)} photo{'s' if len(paths) != 1 else ''} of this key pose: "
+                         f"a reconstruction needs at least {minimum}, better 20-40 all around the figure.")
+    sizes, unreadable, focals = {}, [], []
+    for path in paths:
+        bitmap = pycolmap.Bitmap.read(str(path), False) if os.path.isfile(path) else None
+        if bitmap is None or bitmap.is_empty:
+            unreadable.append(os.path.basename(path))
+            continue
+        sizes.setdefault((bitmap.width, bitmap.height), []).append(os.path.basename(path))
+        focal = bitmap.exif_focal_length
+        focals.append(focal() if callable(focal) else focal)
+    if unreadable:
+        raise EStopError(f"Not readable as images: {_names(unreadable)}. Remove them from the photo folder.")
+    if len(sizes) > 1:
+        common = max(sizes, key=lambda size: len(sizes[size]))
+        odd = [name for size, names in sizes.items() if size != common for name in names]
+        raise EStopError(f"Photos of another size than {common[0]}x{common[1]}: {_names(odd)}. "
+                         "Use photos from one camera setting (same size and zoom).")
+    (width, height), = sizes
+    focal_px = _exif_focal_px(focals, width, height)
+    return PhotoSet(list(paths), width, height, focal_px)
+
+
+def _exif_focal_px(focals, width, height):
+    """COLMAP reads EXIF focal lengths as pixels (None, or a value, per photo); one for the set or None."""
+    values = [f for f in focals if isinstance(f, (int, float)) and f > 0]
+    if len(values) != len(focals) or not values:
+        return None
+    return float(np.median(values))
+
+
+def _names(names, shown=6):
+    return ", ".join(names[:shown]) + (f" and {len(names) - shown} more" if len(names) > shown else "")

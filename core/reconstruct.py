@@ -1,0 +1,613 @@
+"""Photos of one key pose to a coloured, closed mesh, on the CPU.
+
+1. Cameras: given, or solved by pycolmap (SIFT, matching, incremental mapping).
+2. Silhouettes against the plain backdrop (colour distance to the border's colour).
+3. A visual hull as a signed field on a voxel grid (sub-voxel: the silhouettes' distance
+   transforms are sampled, not their masks).
+4. Depth maps by a vectorised plane sweep (windowed NCC), each pixel's depth range starting
+   where its ray enters the hull, so only hollows the silhouettes cannot show are searched.
+5. Fusion: a truncated signed distance field over the hull's grid (views that see past a voxel
+   carve it), never outside the hull; its zero level by marching cubes.
+6. Surface: pymeshlab screened Poisson on that level's oriented points, trimmed by density,
+   the largest component kept. 7. Colour from the best-facing photo that sees each vertex.
+
+Every camera is a dict ``K`` (3x3), ``R`` (3x3), ``t`` (3,) with x_cam = R X + t (+z forward,
+y down, pixels from the top-left corner), ``width``, ``height``, ``path``.
+"""
+
+import os
+import tempfile
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import EStopError
+from .photos import check_photos, read_photo
+
+MODES = ("FREE", "TURNTABLE", "CALIBRATED")
+
+
+@dataclass
+class ReconstructionOptions:
+    mode: str = "FREE"                # FREE: poses solved from the photos; TURNTABLE: the same, matched
+    photos_per_turn: int = 0          # along the turntable (0: one ring); CALIBRATED: cameras given
+    silhouette_threshold: float = 0.12  # colour distance to the backdrop, 0..1
+    hull_resolution: int = 160        # voxels along the longest side of the figure's box
+    stereo: bool = True               # False: the visual hull alone
+    stereo_scale: int = 2             # depth maps at 1/stereo_scale of the photo size
+    depth_samples: int = 48
+    hollow_depth: float = 0.15        # deepest hollow searched, as a fraction of the box diagonal
+    neighbours: int = 4
+    min_ncc: float = 0.8               # weaker matches are left to the hull
+    poisson_depth: int = 9
+    max_features: int = 8192
+    workspace: str = ""               # where pycolmap's database goes; empty: a temporary folder
+
+
+@dataclass
+class Reconstruction:
+    vertices: np.ndarray
+    faces: np.ndarray
+    vertex_colors: np.ndarray
+    cameras: list
+    registered: int
+    total: int
+    reprojection_error: float  # px, mean over the sparse points (0 with given cameras)
+    warnings: list = field(default_factory=list)
+    timings: dict = field(default_factory=dict)
+
+
+class _Steps:
+    """Progress over the pipeline's steps, with cancel (``progress`` returns False to cancel)."""
+
+    WEIGHTS = {"cameras": 0.35, "silhouettes": 0.03, "hull": 0.07, "stereo": 0.35, "fusion": 0.1,
+               "surface": 0.07, "colour": 0.03}
+
+    def __init__(self, progress, stereo):
+        self.progress = progress or (lambda fraction, message: True)
+        self.done, self.timings, self._start = 0.0, {}, time.perf_counter()
+        weights = dict(self.WEIGHTS)
+        if not stereo:
+            weights["stereo"] = weights["fusion"] = 0.0
+        total = sum(weights.values())
+        self.weights = {k: v / total for k, v in weights.items()}
+        self.current = None
+
+    def begin(self, name, message):
+        self._finish()
+        self.current, self._t = name, time.perf_counter()
+        self.report(0.0, message)
+
+    def report(self, within, message):
+        fraction = self.done + self.weights[self.current] * min(max(within, 0.0), 1.0)
+        if self.progress(fraction, message) is False:
+            raise EStopError("Reconstruction cancelled.")
+
+    def _finish(self):
+        if self.current is not None:
+            self.done += self.weights[self.current]
+            self.timings[self.current] = time.perf_counter() - self._t
+
+    def end(self):
+        self._finish()
+        self.current = None
+        self.timings["total"] = time.perf_counter() - self._start
+
+
+def reconstruct(image_paths, cameras=None, options=None, progress=None):
+    """A closed, coloured mesh of the figure in ``image_paths``; see the module's docstring.
+
+    ``cameras``: one dict per photo (in that order) when they are known, or None to solve them
+    from the photos. ``progress(fraction, message)`` returning False cancels (EStopError).
+    """
+    options = options or ReconstructionOptions()
+    if options.mode not in MODES:
+        raise EStopError(f"Unknown capture mode '{options.mode}': use one of {', '.join(MODES)}.")
+    paths = [os.fspath(p) for p in image_paths]
+    photos = check_photos(paths)
+    steps = _Steps(progress, options.stereo)
+    warnings = []
+
+    steps.begin("cameras", "Solving cameras")
+    if cameras is not None:
+        if len(cameras) != len(paths):
+            raise EStopError(f"{len(cameras)} cameras for {len(paths)} photos: give one camera per photo.")
+        cams = [dict(c, path=p, width=photos.width, height=photos.height) for c, p in zip(cameras, paths)]
+        reprojection = 0.0
+    else:
+        masks_for_features = None
+        if options.mode == "TURNTABLE":  # the backdrop stands still while the figure turns: ignore it
+            masks_for_features = [silhouette(read_photo(p), options.silhouette_threshold) for p in paths]
+        cams, reprojection = solve_cameras(paths, photos, options, steps, masks_for_features)
+    registered = len(cams)
+    if registered < 0.7 * len(paths):
+        warnings.append(
+            f"Only {registered} of {len(paths)} photos got a camera: the figure needs more texture "
+            "(paint marks or stickers on the base), or use Turntable mode, or give a calibration.")
+
+    steps.begin("silhouettes", "Separating the figure from the backdrop")
+    images = [read_photo(c["path"]) for c in cams]
+    masks = [silhouette(image, options.silhouette_threshold) for image in images]
+    if min(m.mean() for m in masks) < 1e-4:
+        raise EStopError("In some photos nothing stands out from the backdrop: lower the silhouette threshold "
+                         "or shoot on a plainer backdrop.")
+
+    steps.begin("hull", "Carving the visual hull")
+    grid = figure_grid(cams, masks, options.hull_resolution)
+    hull = hull_field(grid, cams, masks)
+    if (hull < 0).sum() < 8:
+        raise EStopError("The silhouettes do not agree on any volume: check the cameras (or the capture mode) "
+                         "and the silhouette threshold.")
+    field_ = np.clip(hull / grid.truncation, -1.0, 1.0)
+    if options.stereo:
+        steps.begin("stereo", "Matching the photos (plane sweep)")
+        depths = []
+        for i in range(len(cams)):
+            steps.report(i / len(cams), f"Depth map {i + 1} of {len(cams)}")
+            depths.append(plane_sweep_depth(i, cams, images, masks, grid, hull, options))
+        steps.begin("fusion", "Fusing the depth maps")
+        field_ = fuse_depths(grid, field_, cams, depths, options.stereo_scale)
+    steps.begin("surface", "Building the surface")
+    V, F = surface_from_field(grid, field_, options.poisson_depth)
+    steps.begin("colour", "Colouring from the photos")
+    colours = vertex_colours(V, F, cams, images)
+    steps.end()
+    return Reconstruction(V, F, colours, cams, registered, len(paths), reprojection, warnings, steps.timings)
+
+
+# --- cameras -------------------------------------------------------------------------------------
+
+def turntable_pairs(count, per_turn=0, reach=3):
+    """Image index pairs for a turntable: each photo with the next ``reach`` on its ring (wrapping
+    around) and the nearest few on the next ring."""
+    per_turn = per_turn or count
+    pairs = set()
+    for i in range(count):
+        ring, k = divmod(i, per_turn)
+        size = min(per_turn, count - ring * per_turn)
+        for step in range(1, reach + 1):
+            pairs.add((i, ring * per_turn + (k + step) % size))
+        upper = (ring + 1) * per_turn
+        if upper < count:
+            size_up = min(per_turn, count - upper)
+            centre = round(k * size_up / size)
+            for step in range(-2, 3):
+                pairs.add((i, upper + (centre + step) % size_up))
+    return sorted((min(a, b), max(a, b)) for a, b in pairs if a != b)
+
+
+def solve_cameras(paths, photos, options, steps, masks=None):
+    """Cameras of the photos pycolmap can register, and the mean reprojection error (px)."""
+    import pycolmap
+
+    pycolmap.logging.minloglevel = 2  # warnings and errors only: the progress bar says what happens
+    folder = os.path.commonpath([os.path.dirname(os.path.abspath(p)) for p in paths])
+    names = [os.path.relpath(os.path.abspath(p), folder) for p in paths]
+    with tempfile.TemporaryDirectory(dir=options.workspace or None) as workspace:
+        database = os.path.join(workspace, "database.db")
+        reader = pycolmap.ImageReaderOptions()
+        reader.camera_model = "SIMPLE_PINHOLE"
+        if photos.focal_px:
+            reader.camera_params = f"{photos.focal_px},{photos.width / 2},{photos.height / 2}"
+        if masks is not None:
+            reader.mask_path = os.path.join(workspace, "masks")
+            for name, mask in zip(names, masks):
+                target = os.path.join(reader.mask_path, name + ".png")
+                os.makedirs(os.path.dirname(target), exist_ok=True)
+                grown = _dilate(mask, max(3, int(0.02 * max(mask.shape))))
+                pycolmap.Bitmap.from_array(np.where(grown, 255, 0).astype(np.uint8)).write(target)
+        extraction = pycolmap.FeatureExtractionOptions()
+        extraction.sift.max_num_features = options.max_features
+        extraction.sift.peak_threshold = 0.002  # clay has soft texture: COLMAP's default finds too few points
+        steps.report(0.05, "Finding features")
+        pycolmap.extract_features(database, folder, image_names=names, camera_mode=pycolmap.CameraMode.SINGLE,
+                                  reader_options=reader, extraction_options=extraction, device=pycolmap.Device.cpu)
+        steps.report(0.25, "Matching features")
+        if options.mode == "TURNTABLE":
+            pair_file = os.path.join(workspace, "pairs.txt")
+            with open(pair_file, "w") as out:
+                for a, b in turntable_pairs(len(names), options.photos_per_turn):
+                    out.write(f"{names[a]} {names[b]}\n")
+            pairing = pycolmap.ImportedPairingOptions()
+            pairing.match_list_path = pair_file
+            pycolmap.match_image_pairs(database, pairing_options=pairing, device=pycolmap.Device.cpu)
+        else:
+            pycolmap.match_exhaustive(database, device=pycolmap.Device.cpu)
+        steps.report(0.6, "Solving camera poses")
+        mapping = pycolmap.IncrementalPipelineOptions()
+        mapping.ba_refine_principal_point = False
+        models = pycolmap.incremental_mapping(database, folder, os.path.join(workspace, "sparse"), options=mapping)
+    if not models:
+        raise EStopError(
+            "No camera could be solved from the photos: the figure needs more texture (paint marks or stickers "
+            "on its base), more overlap between neighbouring photos, or give a calibration (Calibrated mode).")
+    model = max(models.values(), key=lambda m: m.num_reg_images())
+    by_name = {name: path for name, path in zip(names, paths)}
+    cams = []
+    for image in sorted(model.images.values(), key=lambda im: names.index(im.name) if im.name in names else 0):
+        if not image.has_pose:
+            continue
+        pose = image.cam_from_world() if callable(image.cam_from_world) else image.cam_from_world
+        camera = model.cameras[image.camera_id]
+        cams.append({"K": np.array(camera.calibration_matrix()), "R": np.array(pose.rotation.matrix()),
+                     "t": np.array(pose.translation), "width": camera.width, "height": camera.height,
+                     "path": by_name[image.name]})
+    return cams, float(model.compute_mean_reprojection_error())
+
+
+# --- silhouettes and hull ------------------------------------------------------------------------
+
+def _disk(radius):
+    r = int(radius)
+    y, x = np.mgrid[-r:r + 1, -r:r + 1]
+    return x * x + y * y <= r * r
+
+
+def _dilate(mask, radius):
+    from scipy.ndimage import binary_dilation
+    return binary_dilation(mask, structure=_disk(radius))
+
+
+def silhouette(image, threshold=0.12):
+    """Where the figure is: pixels whose colour is further than ``threshold`` (0..1) from the
+    backdrop's (the median colour of the photo's border), holes filled, specks dropped.
+
+    An edge pixel is half figure when its distance is half the figure's there, whatever the
+    threshold: so along the outline each pixel is cut at half the mean distance of the figure
+    pixels around it, which keeps the outline where it is for low- and high-contrast figures."""
+    from scipy import ndimage
+
+    rgb = np.asarray(image, dtype=np.float32) / 255.0
+    h, w = rgb.shape[:2]
+    band = max(2, int(0.02 * min(h, w)))
+    border = np.concatenate([rgb[:band].reshape(-1, 3), rgb[-band:].reshape(-1, 3),
+                             rgb[:, :band].reshape(-1, 3), rgb[:, -band:].reshape(-1, 3)])
+    backdrop = np.median(border, axis=0)
+    distance = np.linalg.norm(rgb - backdrop, axis=2) / np.sqrt(3.0)
+    mask = distance > threshold
+    edge = ndimage.binary_dilation(mask, _disk(1)) & ~ndimage.binary_erosion(mask, _disk(1))
+    core = (mask & ~edge).astype(np.float32)
+    around = ndimage.uniform_filter(distance * core, 7) / np.maximum(ndimage.uniform_filter(core, 7), 1e-6)
+    mask[edge] = (distance > np.maximum(0.5 * around, threshold / 3.0))[edge]
+    mask = ndimage.binary_opening(mask, structure=_disk(1))
+    mask = ndimage.binary_closing(mask, structure=_disk(max(1, int(0.0015 * np.hypot(h, w)))), border_value=0)
+    mask = ndimage.binary_fill_holes(mask)
+    labels, count = ndimage.label(mask)
+    if count > 1:
+        sizes = np.bincount(labels.ravel())[1:]
+        mask = np.isin(labels, 1 + np.flatnonzero(sizes >= 0.2 * sizes.max()))
+    return mask
+
+
+@dataclass
+class VoxelGrid:
+    origin: np.ndarray   # centre of voxel (0, 0, 0)
+    spacing: float
+    shape: tuple         # (nx, ny, nz)
+
+    truncation_voxels: float = 3.0
+
+    @property
+    def truncation(self):
+        return self.truncation_voxels * self.spacing
+
+    def points(self, index=None):
+        nx, ny, nz = self.shape
+        index = np.arange(nx * ny * nz) if index is None else index
+        z, rest = np.divmod(index, nx * ny)
+        y, x = np.divmod(rest, nx)
+        return self.origin + self.spacing * np.stack([x, y, z], axis=1)
+
+    def sample(self, values, X):
+        """Trilinear lookup of a field given per voxel (flat, x fastest) at points ``X``."""
+        from scipy.ndimage import map_coordinates
+        nx, ny, nz = self.shape
+        q = (np.asarray(X) - self.origin) / self.spacing
+        return map_coordinates(values.reshape(nz, ny, nx), q[:, ::-1].T, order=1, mode="nearest")
+
+
+def _project(cam, X, scale=1):
+    """Array coordinates (column u, row v: pixel (i, j)'s centre is at (i, j)) and depth of points
+    ``X`` in a camera, in its photo shrunk ``scale`` times. K's pixel coordinates have their origin
+    at the photo's top-left corner (COLMAP's and Blender's convention), so a pixel's centre is at
+    +0.5 there."""
+    Xc = X @ cam["R"].T + cam["t"]
+    z = Xc[:, 2]
+    K = cam["K"]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = (K[0, 0] * Xc[:, 0] / z + K[0, 1] * Xc[:, 1] / z + K[0, 2]) / scale - 0.5
+        v = (K[1, 1] * Xc[:, 1] / z + K[1, 2]) / scale - 0.5
+    return u, v, z
+
+
+def _centre(cam):
+    return -cam["R"].T @ cam["t"]
+
+
+def _signed_pixel_distance(mask):
+    """Per pixel: distance to the silhouette's edge, positive outside, negative inside."""
+    from scipy.ndimage import distance_transform_edt
+    return (distance_transform_edt(~mask) - distance_transform_edt(mask)).astype(np.float32)
+
+
+def _sample_image(image, u, v, order=1, cval=np.nan):
+    from scipy.ndimage import map_coordinates
+    return map_coordinates(image, np.stack([v, u]), order=order, mode="constant", cval=cval)
+
+
+def _hull_values(X, cams, distances, min_views=2):
+    """Visual hull field at points ``X``: the largest silhouette distance over the views (world
+    units, positive outside); points seen by fewer than ``min_views`` photos count as outside."""
+    value = np.full(len(X), -np.inf)
+    seen = np.zeros(len(X), dtype=np.int32)
+    for cam, distance in zip(cams, distances):
+        u, v, z = _project(cam, X)
+        h, w = distance.shape
+        inside = (z > 0) & (u >= 0) & (v >= 0) & (u <= w - 1) & (v <= h - 1)
+        d = np.full(len(X), -np.inf)
+        d[inside] = _sample_image(distance, u[inside], v[inside]) * z[inside] / cam["K"][0, 0]
+        value = np.maximum(value, d)
+        seen += inside
+    value[seen < min_views] = np.inf
+    return value
+
+
+def figure_grid(cams, masks, resolution):
+    """A voxel grid around the figure: a coarse carve in the region all cameras look at, then
+    that carve's bounding box with a margin, at ``resolution`` voxels along its longest side."""
+    centres = np.array([_centre(c) for c in cams])
+    axes = np.array([c["R"][2] for c in cams])
+    # the point nearest to every camera's optical axis
+    A = np.zeros((3, 3))
+    b = np.zeros(3)
+    for c, a in zip(centres, axes):
+        P = np.eye(3) - np.outer(a, a)
+        A += P
+        b += P @ c
+    focus = np.linalg.lstsq(A, b, rcond=None)[0]
+    distance = np.median(np.linalg.norm(centres - focus, axis=1))
+    half_fov = min(np.arctan(0.5 * min(c["width"], c["height"]) / c["K"][0, 0]) for c in cams)
+    half = distance * np.tan(half_fov) * 1.2
+    distances = [_signed_pixel_distance(m) for m in masks]
+    lo, hi = focus - half, focus + half
+    for _ in range(2):  # carve coarsely, shrink the box to what is left, once more
+        n = 48
+        spacing = (hi - lo).max() / (n - 1)
+        grid = VoxelGrid(lo, spacing, tuple(np.maximum(2, np.ceil((hi - lo) / spacing).astype(int) + 1)))
+        X = grid.points()
+        inside = _hull_values(X, cams, distances) < 0
+        if not inside.any():
+            raise EStopError("The silhouettes do not agree on any volume: check the cameras (or the capture mode) "
+                             "and the silhouette threshold.")
+        lo, hi = X[inside].min(axis=0) - 2 * spacing, X[inside].max(axis=0) + 2 * spacing
+    spacing = (hi - lo).max() / resolution
+    lo, hi = lo - 3 * spacing, hi + 3 * spacing
+    grid = VoxelGrid(lo, spacing, tuple(np.ceil((hi - lo) / spacing).astype(int) + 1))
+    grid.distances = distances
+    return grid
+
+
+def hull_field(grid, cams, masks, chunk=1 << 20):
+    """The visual hull's field over the grid (world units, positive outside)."""
+    distances = getattr(grid, "distances", None) or [_signed_pixel_distance(m) for m in masks]
+    total = int(np.prod(grid.shape))
+    out = np.empty(total)
+    for start in range(0, total, chunk):
+        index = np.arange(start, min(total, start + chunk))
+        out[index] = _hull_values(grid.points(index), cams, distances)
+    out = np.minimum(out, 10 * grid.spacing)
+    _close_box(grid, out, 10 * grid.spacing)
+    return out
+
+
+def _close_box(grid, values, outside):
+    nx, ny, nz = grid.shape
+    v = values.reshape(nz, ny, nx)
+    v[0], v[-1], v[:, 0], v[:, -1], v[:, :, 0], v[:, :, -1] = (outside,) * 6
+
+
+# --- stereo --------------------------------------------------------------------------------------
+
+def _downsample(image, scale):
+    if scale == 1:
+        return image.astype(np.float32)
+    h, w = (image.shape[0] // scale) * scale, (image.shape[1] // scale) * scale
+    shape = (h // scale, scale, w // scale, scale) + image.shape[2:]
+    return image[:h, :w].reshape(shape).mean(axis=(1, 3)).astype(np.float32)
+
+
+def _grey(image):
+    return np.asarray(image, dtype=np.float32) @ np.array([0.299, 0.587, 0.114], dtype=np.float32) / 255.0
+
+
+def _neighbours(index, cams, count, focus, min_angle=4.0, max_angle=45.0):
+    directions = np.array([_centre(c) - focus for c in cams])
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    angles = np.degrees(np.arccos(np.clip(directions @ directions[index], -1, 1)))
+    order = [j for j in np.argsort(angles) if j != index and min_angle <= angles[j] <= max_angle]
+    return order[:count]
+
+
+def plane_sweep_depth(index, cams, images, masks, grid, hull, options):
+    """Depth map of photo ``index`` (at 1/stereo_scale, NaN where unknown) by a plane sweep whose
+    range per pixel starts where the pixel's ray enters the visual hull."""
+    from scipy.ndimage import uniform_filter
+
+    s = options.stereo_scale
+    cam = cams[index]
+    focus = grid.origin + 0.5 * grid.spacing * (np.array(grid.shape) - 1)
+    others = _neighbours(index, cams, options.neighbours, focus)
+    ref = _downsample(_grey(images[index]), s)
+    mask = _downsample(masks[index].astype(np.float32), s) > 0.5
+    h, w = ref.shape
+    depth = np.full((h, w), np.nan, dtype=np.float32)
+    if not others or not mask.any():
+        return depth
+    rows, cols = np.nonzero(mask)
+    r0, r1 = max(rows.min() - 4, 0), min(rows.max() + 5, h)
+    c0, c1 = max(cols.min() - 4, 0), min(cols.max() + 5, w)
+    crop = (slice(r0, r1), slice(c0, c1))
+    sub = mask[crop]
+    pr, pc = np.nonzero(sub)
+    # rays through the centres of the chosen pixels, in K's pixel coordinates
+    u = (pc + c0 + 0.5) * s
+    v = (pr + r0 + 0.5) * s
+    Kinv = np.linalg.inv(cam["K"])
+    rays = np.stack([u, v, np.ones_like(u)], axis=1) @ Kinv.T @ cam["R"]  # world direction per unit depth
+    C = _centre(cam)
+    entry = _hull_entry(C, rays, grid, hull)
+    ok = np.isfinite(entry)
+    rays, entry, pr, pc = rays[ok], entry[ok], pr[ok], pc[ok]
+    if not len(entry):
+        return depth
+    diagonal = grid.spacing * np.linalg.norm(grid.shape)
+    offsets = np.linspace(-grid.spacing, options.hollow_depth * diagonal, options.depth_samples)
+    size = 7
+    shape = sub.shape
+    I = ref[crop]
+    mean_i = uniform_filter(I, size)
+    var_i = uniform_filter(I * I, size) - mean_i ** 2
+    grey_others = [_downsample(_grey(images[j]), s) for j in others]
+    scores = np.full((len(offsets), len(entry)), -1.0, dtype=np.float32)
+    for k, offset in enumerate(offsets):
+        z = entry + offset
+        X = C + rays * z[:, None]
+        in_hull = grid.sample(hull, X) < grid.spacing
+        per_view = []
+        for j, J_image in zip(others, grey_others):
+            uj, vj, zj = _project(cams[j], X, s)
+            sampled = _sample_image(J_image, uj, vj, cval=np.nan)
+            valid = np.isfinite(sampled) & (zj > 0)
+            J = np.zeros(shape, dtype=np.float32)
+            J[pr, pc] = np.where(valid, sampled, 0.0)
+            weight = np.zeros(shape, dtype=np.float32)
+            weight[pr, pc] = valid
+            mean_w = uniform_filter(weight, size)
+            mean_j = uniform_filter(J, size)
+            mean_jj = uniform_filter(J * J, size)
+            mean_ij = uniform_filter(I * J, size)
+            cov = mean_ij - mean_i * mean_j
+            var_j = mean_jj - mean_j ** 2
+            ncc = cov / np.sqrt(np.maximum(var_i * var_j, 1e-10))
+            ncc[mean_w < 0.9] = -1.0  # the window leaves the other photo or the figure
+            per_view.append(ncc[pr, pc])
+        per_view = np.sort(np.array(per_view), axis=0)
+        best = per_view[-min(2, len(per_view)):].mean(axis=0)  # the best two views: robust to occlusion
+        scores[k] = np.where(in_hull, best, -1.0)
+    k = np.argmax(scores, axis=0)
+    best = scores[k, np.arange(len(k))]
+    inner = (k > 0) & (k < len(offsets) - 1)
+    a = scores[np.maximum(k - 1, 0), np.arange(len(k))]
+    c = scores[np.minimum(k + 1, len(offsets) - 1), np.arange(len(k))]
+    denominator = a - 2 * best + c
+    shift = np.where(inner & (denominator < 0), 0.5 * (a - c) / np.where(denominator < 0, denominator, -1), 0.0)
+    z = entry + np.interp(k + np.clip(shift, -0.5, 0.5), np.arange(len(offsets)), offsets)
+    good = best >= options.min_ncc
+    depth[pr[good] + r0, pc[good] + c0] = z[good]
+    return depth
+
+
+def _hull_entry(C, rays, grid, hull, steps=160):
+    """Depth at which each ray first enters the hull (linear between samples), inf if never."""
+    corners = grid.origin + grid.spacing * (np.array(grid.shape) - 1) * np.array(
+        [[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+    distances = np.linalg.norm(corners - C, axis=1)
+    scale = np.linalg.norm(rays, axis=1)
+    near, far = distances.min() / scale, distances.max() / scale
+    entry = np.full(len(rays), np.inf)
+    previous = None
+    for i in range(steps + 1):
+        z = near + (far - near) * i / steps
+        value = grid.sample(hull, C + rays * z[:, None])
+        if previous is not None:
+            first = ~np.isfinite(entry) & (value < 0) & (previous[1] >= 0)
+            f = previous[1][first] / (previous[1][first] - value[first])
+            entry[first] = previous[0][first] + f * (z[first] - previous[0][first])
+        previous = (z, value)
+    return entry
+
+
+def fuse_depths(grid, field_, cams, depths, scale, chunk=1 << 20):
+    """Truncated signed distance fusion of the depth maps, kept inside the hull (``field_``:
+    the hull's truncated field, positive outside, in units of the truncation)."""
+    tau = grid.truncation
+    candidates = np.flatnonzero(field_ < 1.0)
+    fused = field_.copy()
+    for start in range(0, len(candidates), chunk):
+        index = candidates[start:start + chunk]
+        X = grid.points(index)
+        total = np.zeros(len(index))
+        weight = np.zeros(len(index))
+        for cam, depth in zip(cams, depths):
+            u, v, z = _project(cam, X, scale)
+            h, w = depth.shape
+            iu, iv = np.rint(u).astype(np.int64), np.rint(v).astype(np.int64)
+            inside = (z > 0) & (iu >= 0) & (iv >= 0) & (iu < w) & (iv < h)
+            d = np.full(len(index), np.nan)
+            d[inside] = depth[iv[inside], iu[inside]]
+            sdf = d - z
+            use = np.isfinite(sdf) & (sdf > -tau)
+            total[use] += np.minimum(sdf[use], tau) / tau
+            weight[use] += 1.0
+        seen = weight > 0
+        fused[index[seen]] = np.maximum(total[seen] / weight[seen], field_[index[seen]])
+    _close_box(grid, fused, 1.0)
+    return fused
+
+
+# --- surface and colour --------------------------------------------------------------------------
+
+def surface_from_field(grid, values, poisson_depth=9):
+    """The field's zero level (marching cubes), re-surfaced by screened Poisson from its oriented
+    points, trimmed where the points are thin, largest component kept."""
+    import igl
+    import pymeshlab
+
+    nx, ny, nz = grid.shape
+    V, F, _ = igl.marching_cubes(values.astype(np.float64), grid.points(), nx, ny, nz, 0.0)
+    if len(F) == 0:
+        raise EStopError("No surface came out of the photos: check the silhouette threshold and the cameras.")
+    F = F.astype(np.int64)
+    N = igl.per_vertex_normals(V, F)
+    if np.einsum("ij,ij->", V - V.mean(axis=0), N) < 0:  # outward normals, whatever igl's orientation
+        N, F = -N, F[:, ::-1].copy()
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=V, v_normals_matrix=N))
+    ms.generate_surface_reconstruction_screened_poisson(depth=poisson_depth, samplespernode=1.5, pointweight=4.0)
+    quality = ms.current_mesh().vertex_scalar_array()
+    ms.compute_selection_by_condition_per_vertex(condselect=f"q < {np.percentile(quality, 1.0)}")
+    ms.meshing_remove_selected_vertices()
+    ms.meshing_remove_connected_component_by_face_number(mincomponentsize=ms.current_mesh().face_number() // 4)
+    ms.meshing_remove_unreferenced_vertices()
+    m = ms.current_mesh()
+    return m.vertex_matrix().astype(np.float64), m.face_matrix().astype(np.int64)
+
+
+def vertex_colours(V, F, cams, images, zbuffer_scale=4):
+    """Per vertex, the colour from the photo that sees it most squarely (a vertex hidden behind
+    another part of the mesh in a photo is not coloured from it)."""
+    import igl
+
+    N = igl.per_vertex_normals(V, F)
+    best = np.full(len(V), -np.inf)
+    colours = np.full((len(V), 3), 0.5)
+    extent = np.linalg.norm(V.max(axis=0) - V.min(axis=0))
+    for cam, image in zip(cams, images):
+        u, v, z = _project(cam, V)
+        h, w = image.shape[:2]
+        inside = (z > 0) & (u >= 0) & (v >= 0) & (u <= w - 1) & (v <= h - 1)
+        iu = (u[inside] / zbuffer_scale).astype(np.int64)
+        iv = (v[inside] / zbuffer_scale).astype(np.int64)
+        buffer = np.full((h // zbuffer_scale + 1, w // zbuffer_scale + 1), np.inf)
+        np.minimum.at(buffer, (iv, iu), z[inside])
+        visible = np.zeros(len(V), dtype=bool)
+        visible[inside] = z[inside] <= buffer[iv, iu] + 0.01 * extent
+        view = _centre(cam) - V
+        facing = np.einsum("ij,ij->i", N, view) / np.linalg.norm(view, axis=1)
+        take = visible & (facing > best)
+        if take.any():
+            for channel in range(3):
+                colours[take, channel] = _sample_image(image[..., channel].astype(np.float32), u[take], v[take]) / 255.0
+            best[take] = facing[take]
+    return np.clip(colours, 0.0, 1.0)

@@ -1,0 +1,104 @@
+"""Scans to clean key-pose meshes: clean the active mesh, or import a scan from another tool."""
+
+import os
+
+import bpy
+
+from ..core.cleanup import clean_mesh, load_scan, mesh_report, transfer_colours
+from ..core.errors import EStopError
+from ..estopmotion_addon import mesh_bridge
+from .base import EStopOperator
+
+
+def describe(report):
+    return (f"{report.faces:,} faces, {report.boundary_edges} boundary edges, "
+            f"{report.non_manifold_edges} non-manifold edges, {report.non_manifold_vertices} non-manifold vertices, "
+            f"{report.components} component{'s' if report.components != 1 else ''}, genus "
+            f"{report.genus if report.genus >= 0 else '-'}, {'watertight' if report.watertight else 'not watertight'}")
+
+
+def cleaned(V, F, colours, target_faces):
+    """The cleaned arrays, the colours carried over, and the report."""
+    Vc, Fc, report = clean_mesh(V, F, target_faces)
+    return Vc, Fc, None if colours is None else transfer_colours(Vc, V, F, colours), report
+
+
+def show_report(operator, state, report):
+    state.last_clean_before, state.last_clean_after = describe(report.before), describe(report.after)
+    note = " (rebuilt from its points: it could not be repaired in place)" if report.resurfaced else ""
+    operator.report({'INFO'}, f"Cleaned{note}: {state.last_clean_after}")
+
+
+class ESTOPMOTION_OT_clean_mesh(EStopOperator, bpy.types.Operator):
+    """Make the active mesh one watertight 2-manifold at the target face count (duplicates, non-manifold parts, holes, small pieces)"""
+
+    bl_idname = "estopmotion.clean_mesh"
+    bl_label = "Clean Mesh"
+
+    target_faces: bpy.props.IntProperty(name="Target Faces", default=0, min=0,
+                                        description="0: the scene's setting (E-StopMotion panel)")
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        if obj is None or obj.type != 'MESH' or context.mode != 'OBJECT':
+            cls.poll_message_set("Make a mesh active, in Object Mode")
+            return False
+        return True
+
+    def run(self, context):
+        obj, state = context.active_object, context.scene.estopmotion
+        if obj.data.shape_keys is not None:
+            raise EStopError(f"'{obj.name}' has shape keys, which cleaning would lose: clean the scan before "
+                             "registering it, or remove its shape keys.")
+        V, F = mesh_bridge.vertex_array(obj), mesh_bridge.triangle_array(obj)
+        Vc, Fc, colours, report = cleaned(V, F, mesh_bridge.point_colours(obj), self.target_faces or state.clean_faces)
+        old = obj.data
+        mesh = mesh_bridge.new_mesh(old.name, Vc, Fc, colours)
+        for material in old.materials:
+            if material is not None and material.name not in mesh.materials:
+                mesh.materials.append(material)
+        obj.data = mesh
+        if old.users == 0:
+            bpy.data.meshes.remove(old)
+        show_report(self, state, report)
+
+
+class ESTOPMOTION_OT_import_scan(EStopOperator, bpy.types.Operator):
+    """Import a scan from Metashape, RealityScan, Meshroom or others (OBJ, PLY, STL, glTF) and clean it"""
+
+    bl_idname = "estopmotion.import_scan"
+    bl_label = "Import Scan"
+
+    filepath: bpy.props.StringProperty(subtype='FILE_PATH')
+    filter_glob: bpy.props.StringProperty(default="*.obj;*.ply;*.stl;*.gltf;*.glb", options={'HIDDEN'})
+    clean: bpy.props.BoolProperty(name="Clean", default=True, description="Clean it to the target face count")
+    target_faces: bpy.props.IntProperty(name="Target Faces", default=0, min=0,
+                                        description="0: the scene's setting (E-StopMotion panel)")
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {'RUNNING_MODAL'}
+
+    def run(self, context):
+        path, state = bpy.path.abspath(self.filepath), context.scene.estopmotion
+        if not os.path.isfile(path):
+            raise EStopError(f"There is no file '{path}': choose the scan's OBJ, PLY, STL or glTF file.")
+        V, F, colours = load_scan(path)
+        report = None
+        if self.clean:
+            V, F, colours, report = cleaned(V, F, colours, self.target_faces or state.clean_faces)
+        name = os.path.splitext(os.path.basename(path))[0]
+        obj = bpy.data.objects.new(name, mesh_bridge.new_mesh(name, V, F, colours))
+        context.scene.collection.objects.link(obj)
+        for other in context.selected_objects:
+            other.select_set(False)
+        obj.select_set(True)
+        context.view_layer.objects.active = obj
+        if report is not None:
+            show_report(self, state, report)
+        else:
+            state.last_clean_before = state.last_clean_after = describe(mesh_report(V, F))
+
+
+CLASSES = (ESTOPMOTION_OT_clean_mesh, ESTOPMOTION_OT_import_scan)

@@ -1,0 +1,46 @@
+import bpy
+
+from .base import EStopPanel
+
+
+class ESTOPMOTION_PT_scans(EStopPanel, bpy.types.Panel):
+    bl_label = "Key Poses from Photos"
+    bl_idname = "ESTOPMOTION_PT_scans"
+
+    def draw(self, context):
+        layout = self.layout
+        state = context.scene.estopmotion
+        layout.operator("estopmotion.import_photos", icon='IMAGE_DATA')
+        layout.template_list("ESTOPMOTION_UL_key_poses", "scans", state, "key_poses", state, "key_pose_index", rows=2)
+        if 0 <= state.key_pose_index < len(state.key_poses):
+            pose = state.key_poses[state.key_pose_index]
+            col = layout.column(align=True)
+            col.prop(pose, "photo_folder")
+            col.label(text=f"{pose.photo_count} photos")
+            col.prop(pose, "capture_mode")
+            if pose.capture_mode == 'TURNTABLE':
+                col.prop(pose, "photos_per_turn")
+            elif pose.capture_mode == 'CALIBRATED':
+                col.prop(pose, "calibration_file")
+        row = layout.row(align=True)
+        row.prop(state, "silhouette_threshold", text="Silhouette")
+        row.operator("estopmotion.preview_silhouette", text="", icon='HIDE_OFF')
+        layout.prop(state, "stereo", text="Stereo (recovers hollows)")
+        layout.operator("estopmotion.reconstruct", icon='MESH_MONKEY')
+        if state.last_reconstruction:
+            layout.label(text=state.last_reconstruction)
+        box = layout.box()
+        box.label(text="Clean up", icon='BRUSH_DATA')
+        box.prop(state, "clean_faces")
+        row = box.row(align=True)
+        row.operator("estopmotion.clean_mesh", icon='MOD_REMESH')
+        row.operator("estopmotion.import_scan", icon='IMPORT')
+        for label, text in (("Before", state.last_clean_before), ("After", state.last_clean_after)):
+            if text:
+                col = box.column(align=True)
+                col.label(text=f"{label}:")
+                for part in text.split(", "):
+                    col.label(text=f"   {part}")
+
+
+CLASSES = (ESTOPMOTION_PT_scans,)

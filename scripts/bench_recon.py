@@ -1,0 +1,128 @@
+"""Photo reconstruction (``make bench-recon``), beside the targets of issue 4.
+
+(1) The clay figure (open mouth, eye sockets, belly pocket: hollows no silhouette shows), rendered
+by Blender from two rings of 18 cameras at 1024x768: Chamfer distance and F-score at 0.3 % of the
+diagonal against the true mesh, in Free and Turntable capture (cameras solved from the photos; the
+result is brought into the truth's frame by the similarity between solved and true camera centres,
+then a few scaled ICP steps) and with the true cameras, each beside the visual hull alone.
+(2) Middlebury dinoSparseRing and templeSparseRing with their cameras: reconstruct from the odd
+views, project the mesh into the even (unseen) views and compare with their silhouettes
+(the dataset's recipe: threshold 0.19, dilate 10 px, erode 7 px).
+
+    python scripts/bench_recon.py [--quick]     # with the bpy module (it renders the photos)
+"""
+
+import os
+import pathlib
+import sys
+import tempfile
+import time
+
+import bpy  # noqa: F401  (first: the renders)
+import igl
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT), str(ROOT / "scripts")]
+
+from core.camera import read_middlebury_cameras  # noqa: E402
+from core.cleanup import clean_mesh  # noqa: E402
+from core.meshcheck import bounding_box_diagonal  # noqa: E402
+from core.metrics import compare_surfaces, mask_iou, mesh_mask, surface_samples  # noqa: E402
+from core.procedural import clay_character  # noqa: E402
+from core.reconstruct import ReconstructionOptions, reconstruct  # noqa: E402
+from turntable_scene import render_turntable, ring_cameras  # noqa: E402
+
+SHARED = ROOT.parent / "shared" / "data" / "middlebury"
+
+
+def centres(cameras):
+    return np.array([-c["R"].T @ c["t"] for c in cameras])
+
+
+def into_truth_frame(result, true_cameras, V, F):
+    truth = {c["path"]: c for c in true_cameras}
+    solved = centres(result.cameras)
+    s, R, t = igl.procrustes(solved, centres([truth[c["path"]] for c in result.cameras]), True, False)
+    X = s * result.vertices @ R + t
+    P = surface_samples(X, result.faces, 20000)
+    for _ in range(10):  # the similarity is not observable from photos: fit its last bit to the truth
+        d2, _, closest = igl.point_mesh_squared_distance(P, V, F)
+        keep = d2 <= np.percentile(d2, 90)
+        s2, R2, t2 = igl.procrustes(P[keep], closest[keep], True, False)
+        P, X = s2 * P @ R2 + t2, s2 * X @ R2 + t2
+    return X
+
+
+def synthetic(width, height, rings):
+    V, F, colours = clay_character()
+    diagonal = bounding_box_diagonal(V)
+    folder = tempfile.mkdtemp(prefix="estop_bench_recon_")
+    cameras = render_turntable(folder, V, F, colours, ring_cameras(width, height, rings=rings))
+    floor = compare_surfaces(V, F, V, F, 0.003 * diagonal)
+    print(f"(1) clay figure, {len(cameras)} photos at {width}x{height}; truth against itself: "
+          f"Chamfer {100 * floor.chamfer / diagonal:.3f} %, F {floor.f_score:.3f}")
+    print(f"{'capture':11s} {'method':12s} {'Chamfer %':>9s} {'F@0.3%':>7s} {'cameras':>8s} {'time s':>7s}  cleaned")
+    rows = {}
+    for mode in ("FREE", "TURNTABLE", "CALIBRATED"):
+        for stereo in (False, True):
+            options = ReconstructionOptions(mode=mode, photos_per_turn=rings[0][1], stereo=stereo)
+            start = time.perf_counter()
+            result = reconstruct([c["path"] for c in cameras], cameras if mode == "CALIBRATED" else None, options)
+            elapsed = time.perf_counter() - start
+            X = result.vertices if mode == "CALIBRATED" else into_truth_frame(result, cameras, V, F)
+            score = compare_surfaces(X, result.faces, V, F, 0.003 * diagonal)
+            _, Fc, report = clean_mesh(X, result.faces, 5000)
+            cleaned = "watertight 2-manifold" if report.after.watertight else "NOT watertight"
+            method = "stereo" if stereo else "visual hull"
+            print(f"{mode:11s} {method:12s} {100 * score.chamfer / diagonal:9.3f} {score.f_score:7.3f} "
+                  f"{result.registered:>3d}/{result.total:<4d} {elapsed:7.1f}  {cleaned}, {len(Fc)} faces", flush=True)
+            rows[mode, stereo] = (score.chamfer / diagonal, score.f_score, elapsed)
+    return rows
+
+
+def recipe_silhouette(image):
+    from scipy import ndimage
+    from core.reconstruct import _disk
+
+    mask = image.max(axis=2) / 255.0 > 0.19
+    return ndimage.binary_erosion(ndimage.binary_dilation(mask, _disk(10)), _disk(7))
+
+
+def middlebury():
+    from core.photos import read_photo
+
+    print("(2) Middlebury rings with their cameras: odd views in, silhouettes of the even views")
+    print(f"{'set':18s} {'method':12s} {'IoU mean':>8s} {'IoU min':>8s} {'time s':>7s}")
+    for name, par in (("dinoSparseRing", "dinoSR_par.txt"), ("templeSparseRing", "templeSR_par.txt")):
+        if not (SHARED / name).exists():
+            print(f"{name}: ../shared/data missing")
+            continue
+        cameras = read_middlebury_cameras(SHARED / name / par)
+        seen, unseen = cameras[0::2], cameras[1::2]  # views 1, 3, 5 ... in; 2, 4, 6 ... held out
+        for stereo in (False, True):
+            start = time.perf_counter()
+            options = ReconstructionOptions(mode="CALIBRATED", stereo=stereo, silhouette_threshold=0.19)
+            result = reconstruct([c["path"] for c in seen], seen, options)
+            elapsed = time.perf_counter() - start
+            Vc, Fc, _ = clean_mesh(result.vertices, result.faces, 5000)
+            ious = []
+            for camera in unseen:
+                image = read_photo(camera["path"])
+                drawn = mesh_mask(Vc, Fc, dict(camera, width=image.shape[1], height=image.shape[0]))
+                ious.append(mask_iou(drawn, recipe_silhouette(image)))
+            print(f"{name:18s} {'stereo' if stereo else 'visual hull':12s} {np.mean(ious):8.4f} {np.min(ious):8.4f} "
+                  f"{elapsed:7.1f}", flush=True)
+
+
+if __name__ == "__main__":
+    quick = "--quick" in sys.argv
+    rows = synthetic(*((512, 384) if quick else (1024, 768)), rings=((12.0, 18), (38.0, 18)))
+    for mode in ("FREE", "TURNTABLE"):
+        chamfer, f, elapsed = rows[mode, True]
+        print(f"target {mode}: Chamfer <= 0.15 %: {100 * chamfer:.3f} -> {'met' if chamfer <= 0.0015 else 'MISSED'}; "
+              f"F >= 0.95: {f:.3f} -> {'met' if f >= 0.95 else 'MISSED'}; 36 photos in <= 600 s: {elapsed:.0f} s -> "
+              f"{'met' if elapsed <= 600 else 'MISSED'}")
+    middlebury()
+    sys.stdout.flush()
+    os._exit(0)  # bpy 4.5 can hang in its exit handlers

@@ -1,0 +1,77 @@
+"""Photographs of the built-in clay figure from known cameras, rendered by Blender (Workbench).
+
+The ground truth of the reconstruction tests and ``make bench-recon``: two rings of cameras
+around the figure (a turntable booth with two camera heights), flat-lit painted clay on a plain
+backdrop, and the exact cameras in the reconstruction's own form (x_cam = R X + t).
+"""
+
+import os
+
+import bpy
+import numpy as np
+from mathutils import Matrix
+
+BACKDROP = (0.62, 0.66, 0.70)
+
+
+def ring_cameras(width, height, rings=((12.0, 18), (38.0, 18)), distance=3.4, focal_px=None, target=(0, 0, 0.2)):
+    """K, R, t of cameras on rings (elevation in degrees, count) looking at ``target`` (z up)."""
+    f = focal_px or 1.25 * width
+    K = np.array([[f, 0, width / 2], [0, f, height / 2], [0, 0, 1]])
+    target = np.asarray(target, float)
+    cameras = []
+    for elevation, count in rings:
+        for k in range(count):
+            azimuth = 2 * np.pi * k / count
+            e = np.radians(elevation)
+            eye = target + distance * np.array([np.cos(e) * np.sin(azimuth), -np.cos(e) * np.cos(azimuth), np.sin(e)])
+            forward = (target - eye) / np.linalg.norm(target - eye)
+            right = np.cross(forward, [0, 0, 1.0])
+            right /= np.linalg.norm(right)
+            R = np.stack([right, np.cross(forward, right), forward])
+            cameras.append({"K": K.copy(), "R": R, "t": -R @ eye, "width": width, "height": height})
+    return cameras
+
+
+def render_turntable(folder, V, F, colours, cameras):
+    """Renders ``(V, F)`` painted with per-vertex ``colours`` from each camera into ``folder``;
+    returns the cameras with their photo ``path`` filled in."""
+    import sys
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+    from core.camera import blender_camera
+
+    os.makedirs(folder, exist_ok=True)
+    scene = bpy.data.scenes.new("EStop turntable")
+    mesh = bpy.data.meshes.new("Clay figure")
+    mesh.from_pydata(np.asarray(V).tolist(), [], np.asarray(F).tolist())
+    mesh.shade_smooth()
+    colour = mesh.color_attributes.new("Col", 'FLOAT_COLOR', 'POINT')
+    rgba = np.concatenate([colours, np.ones((len(colours), 1))], axis=1).astype(np.float32)
+    colour.data.foreach_set("color", rgba.ravel())
+    figure = bpy.data.objects.new("Clay figure", mesh)
+    scene.collection.objects.link(figure)
+    scene.world = bpy.data.worlds.new("Backdrop")
+    scene.world.color = BACKDROP
+    scene.render.engine = 'BLENDER_WORKBENCH'
+    scene.display.shading.light = 'FLAT'
+    scene.display.shading.color_type = 'VERTEX'
+    scene.display.render_aa = '8'
+    scene.view_settings.view_transform = 'Standard'
+    scene.render.image_settings.file_format = 'PNG'
+    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(camera)
+    scene.camera = camera
+    shot = []
+    for i, cam in enumerate(cameras):
+        spec = blender_camera(cam["K"], cam["R"], cam["t"], cam["width"], cam["height"])
+        camera.matrix_world = Matrix(spec.matrix_world.tolist())
+        camera.data.lens, camera.data.sensor_width, camera.data.sensor_fit = spec.lens, spec.sensor_width, 'HORIZONTAL'
+        camera.data.shift_x, camera.data.shift_y = spec.shift_x, spec.shift_y
+        scene.render.resolution_x, scene.render.resolution_y = spec.width, spec.height
+        scene.render.resolution_percentage = 100
+        path = os.path.join(folder, f"view{i:03d}.png")
+        scene.render.filepath = path
+        bpy.ops.render.render(write_still=True, scene=scene.name)
+        shot.append(dict(cam, path=path))
+    bpy.data.scenes.remove(scene)
+    return shot

@@ -1,0 +1,106 @@
+"""The key-pose photo operators: importing photos, previewing silhouettes, reconstructing, cleaning."""
+
+import bpy
+import numpy as np
+import pytest
+
+from core.cleanup import mesh_report
+from core.procedural import clay_character
+from scene_helpers import mesh_object
+
+
+def write_png(path, array):
+    import pycolmap
+    pycolmap.Bitmap.from_array(np.ascontiguousarray(array, dtype=np.uint8)).write(str(path))
+
+
+def key_pose_names():
+    return [p.name for p in bpy.context.scene.estopmotion.key_poses]
+
+
+def test_bad_photo_folders_say_what_is_wrong_and_add_nothing(tmp_path):
+    with pytest.raises(RuntimeError, match="does not exist"):
+        bpy.ops.estopmotion.import_photos(directory=str(tmp_path / "nowhere"))
+    with pytest.raises(RuntimeError, match="holds no photos"):
+        bpy.ops.estopmotion.import_photos(directory=str(tmp_path))
+    write_png(tmp_path / "a.png", np.zeros((30, 40, 3)))
+    with pytest.raises(RuntimeError, match="1 photo of this key pose: a reconstruction needs at least 3"):
+        bpy.ops.estopmotion.import_photos(directory=str(tmp_path))
+    write_png(tmp_path / "b.png", np.zeros((30, 40, 3)))
+    write_png(tmp_path / "c.png", np.zeros((31, 40, 3)))
+    with pytest.raises(RuntimeError, match=r"another size than 40x30: c.png"):
+        bpy.ops.estopmotion.import_photos(directory=str(tmp_path))
+    write_png(tmp_path / "c.png", np.zeros((30, 40, 3)))
+    (tmp_path / "d.jpg").write_text("not a photo")
+    with pytest.raises(RuntimeError, match="Not readable as images: d.jpg"):
+        bpy.ops.estopmotion.import_photos(directory=str(tmp_path))
+    (tmp_path / "d.jpg").unlink()
+    with pytest.raises(RuntimeError, match="needs a calibration file"):
+        bpy.ops.estopmotion.import_photos(directory=str(tmp_path), capture_mode='CALIBRATED')
+    assert key_pose_names() == []
+    assert bpy.ops.estopmotion.import_photos(directory=str(tmp_path), name="Pose A") == {'FINISHED'}
+    assert bpy.ops.estopmotion.import_photos(directory=str(tmp_path)) == {'FINISHED'}  # the same folder again
+    assert key_pose_names() == ["Pose A"] and bpy.context.scene.estopmotion.key_poses[0].photo_count == 3
+
+
+def test_photos_to_a_clean_coloured_key_pose(clay_photos):
+    V, F, cameras, folder, calibration = clay_photos
+    state = bpy.context.scene.estopmotion
+    bpy.ops.estopmotion.import_photos(directory=str(folder), name="Jump", capture_mode='CALIBRATED',
+                                      calibration_file=str(calibration))
+    bpy.ops.estopmotion.preview_silhouette(photo=3)
+    preview = bpy.data.images["EStop silhouette"]
+    assert tuple(preview.size) == (1024, 768)
+    state.stereo = False  # the hull alone: the stereo step is measured by test_reconstruction
+    assert bpy.ops.estopmotion.reconstruct() == {'FINISHED'}
+    obj = state.key_poses["Jump"].object
+    assert obj is not None and obj.name in bpy.context.scene.objects
+    assert obj.data.color_attributes.get("EStop photo colours") is not None
+    assert obj.data.materials[0].name == "EStop photo colours"
+    assert len(bpy.data.collections["EStop Cameras Jump"].objects) == len(cameras)
+    assert "36/36 photos with cameras" in state.last_reconstruction
+    colours = np.empty(len(obj.data.vertices) * 4, dtype=np.float32)
+    obj.data.color_attributes["EStop photo colours"].data.foreach_get("color", colours)
+    # the clay palette, not the grey backdrop (0.62, 0.66, 0.70) nor the untouched default 0.5
+    rgb = colours.reshape(-1, 4)[:, :3]
+    assert (rgb[:, 0] - rgb[:, 2]).mean() > 0.15
+
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.estopmotion.clean_mesh(target_faces=4000)
+    assert len(obj.data.polygons) == 4000
+    report = mesh_report(np.array([v.co for v in obj.data.vertices]), np.array([p.vertices for p in obj.data.polygons]))
+    assert report.watertight and report.components == 1
+    assert "watertight" in state.last_clean_after and obj.data.color_attributes.get("EStop photo colours")
+
+    # a rerun replaces the mesh of the key pose, it does not add another object
+    objects = len(bpy.data.objects)
+    bpy.ops.estopmotion.reconstruct(key_pose="Jump")
+    assert len(bpy.data.objects) == objects and state.key_poses["Jump"].object == obj
+
+
+def test_import_a_scan_from_another_tool_and_clean_it(tmp_path):
+    import pymeshlab
+
+    V, F, colours = clay_character(resolution=64)
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=V, face_matrix=F[40:].astype(np.int32),  # with a hole
+                               v_color_matrix=np.concatenate([colours, np.ones((len(V), 1))], axis=1)))
+    ms.save_current_mesh(str(tmp_path / "metashape.ply"))
+    assert bpy.ops.estopmotion.import_scan(filepath=str(tmp_path / "metashape.ply"), target_faces=3000) == {'FINISHED'}
+    obj = bpy.context.active_object
+    assert obj.name == "metashape" and len(obj.data.polygons) == 3000
+    assert obj.data.color_attributes.get("EStop photo colours") is not None
+    state = bpy.context.scene.estopmotion
+    assert "boundary edges" in state.last_clean_before and "0 boundary edges" in state.last_clean_after
+    with pytest.raises(RuntimeError, match="There is no file"):
+        bpy.ops.estopmotion.import_scan(filepath=str(tmp_path / "missing.obj"))
+
+
+def test_cleaning_refuses_a_mesh_with_shape_keys():
+    V, F, _ = clay_character(resolution=32)
+    obj = mesh_object("Posed", V, F)
+    obj.shape_key_add(name="Basis")
+    bpy.context.view_layer.objects.active = obj
+    with pytest.raises(RuntimeError, match="has shape keys"):
+        bpy.ops.estopmotion.clean_mesh()
+    assert len(obj.data.polygons) == len(F)
