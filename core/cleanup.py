@@ -138,8 +138,12 @@ def clean_mesh(vertices, faces, target_faces=5000):
     if resurfaced:
         _resurface(ms)
     _resize(ms, target_faces)
-    _repair(ms)
-    _close_holes(ms)
+    for _ in range(3):  # remeshing can pinch off slivers (split off and dropped) and leave small holes
+        _repair(ms)
+        _drop_small_components(ms)
+        _close_holes(ms)
+        if _report(ms).watertight:
+            break
     after = _report(ms)
     if not after.watertight:
         raise EStopError(

@@ -61,8 +61,9 @@ class Reconstruction:
 class _Steps:
     """Progress over the pipeline's steps, with cancel (``progress`` returns False to cancel)."""
 
-    WEIGHTS = {"cameras": 0.35, "silhouettes": 0.03, "hull": 0.07, "stereo": 0.35, "fusion": 0.1,
-               "surface": 0.07, "colour": 0.03}
+    # shares of the time measured on 36 photos at 1024x768 (bench-recon)
+    WEIGHTS = {"cameras": 0.3, "silhouettes": 0.04, "hull": 0.1, "stereo": 0.48, "fusion": 0.02,
+               "surface": 0.05, "colour": 0.01}
 
     def __init__(self, progress, stereo):
         self.progress = progress or (lambda fraction, message: True)
@@ -81,6 +82,9 @@ class _Steps:
 
     def report(self, within, message):
         fraction = self.done + self.weights[self.current] * min(max(within, 0.0), 1.0)
+        elapsed = time.perf_counter() - self._start
+        if fraction > 0.05:  # the step weights are measured shares of the time
+            message += f", about {max(elapsed * (1 - fraction) / fraction, 1.0):.0f} s left"
         if self.progress(fraction, message) is False:
             raise EStopError("Reconstruction cancelled.")
 
@@ -120,6 +124,7 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None):
         if options.mode == "TURNTABLE":  # the backdrop stands still while the figure turns: ignore it
             masks_for_features = [silhouette(read_photo(p), options.silhouette_threshold) for p in paths]
         cams, reprojection = solve_cameras(paths, photos, options, steps, masks_for_features)
+        cams = upright_cameras(cams)
     registered = len(cams)
     if registered < 0.7 * len(paths):
         warnings.append(
@@ -150,6 +155,10 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None):
         field_ = fuse_depths(grid, field_, cams, depths, options.stereo_scale)
     steps.begin("surface", "Building the surface")
     V, F = surface_from_field(grid, field_, options.poisson_depth)
+    if cameras is None:  # solved cameras: stand the figure on the ground (z = 0) at the origin
+        base = np.array([*V[:, :2].mean(axis=0), V[:, 2].min()])
+        V = V - base
+        cams = [_moved(c, np.eye(3), base) for c in cams]
     steps.begin("colour", "Colouring from the photos")
     colours = vertex_colours(V, F, cams, images)
     steps.end()
@@ -234,6 +243,39 @@ def solve_cameras(paths, photos, options, steps, masks=None):
                      "t": np.array(pose.translation), "width": camera.width, "height": camera.height,
                      "path": by_name[image.name]})
     return cams, float(model.compute_mean_reprojection_error())
+
+
+def _moved(cam, R, c):
+    """The camera in the frame X' = R (X - c)."""
+    return dict(cam, R=cam["R"] @ R.T, t=cam["R"] @ c + cam["t"])
+
+
+def upright_cameras(cams):
+    """Solved cameras (in the solver's arbitrary frame) turned so the ring's axis is +Z, the point
+    they all look at in the origin."""
+    from .camera import ring_up_axis, rotation_onto_z
+
+    if len(cams) < 3:
+        return cams
+    centres = np.array([_centre(c) for c in cams])
+    ups = np.array([-c["R"][1] for c in cams])  # image y points down
+    try:
+        R = rotation_onto_z(ring_up_axis(centres, ups))
+    except EStopError:  # the cameras stand on a line: no ring to take the axis from
+        R = np.eye(3)
+    focus = _focus(cams)
+    return [_moved(c, R, focus) for c in cams]
+
+
+def _focus(cams):
+    """The point nearest to every camera's optical axis."""
+    A, b = np.zeros((3, 3)), np.zeros(3)
+    for cam in cams:
+        a = cam["R"][2]
+        P = np.eye(3) - np.outer(a, a)
+        A += P
+        b += P @ _centre(cam)
+    return np.linalg.lstsq(A, b, rcond=None)[0]
 
 
 # --- silhouettes and hull ------------------------------------------------------------------------
@@ -357,15 +399,7 @@ def figure_grid(cams, masks, resolution):
     """A voxel grid around the figure: a coarse carve in the region all cameras look at, then
     that carve's bounding box with a margin, at ``resolution`` voxels along its longest side."""
     centres = np.array([_centre(c) for c in cams])
-    axes = np.array([c["R"][2] for c in cams])
-    # the point nearest to every camera's optical axis
-    A = np.zeros((3, 3))
-    b = np.zeros(3)
-    for c, a in zip(centres, axes):
-        P = np.eye(3) - np.outer(a, a)
-        A += P
-        b += P @ c
-    focus = np.linalg.lstsq(A, b, rcond=None)[0]
+    focus = _focus(cams)
     distance = np.median(np.linalg.norm(centres - focus, axis=1))
     half_fov = min(np.arctan(0.5 * min(c["width"], c["height"]) / c["K"][0, 0]) for c in cams)
     half = distance * np.tan(half_fov) * 1.2
@@ -576,7 +610,8 @@ def surface_from_field(grid, values, poisson_depth=9):
     ms.add_mesh(pymeshlab.Mesh(vertex_matrix=V, v_normals_matrix=N))
     ms.generate_surface_reconstruction_screened_poisson(depth=poisson_depth, samplespernode=1.5, pointweight=4.0)
     quality = ms.current_mesh().vertex_scalar_array()
-    ms.compute_selection_by_condition_per_vertex(condselect=f"q < {np.percentile(quality, 1.0)}")
+    # where the surface was extrapolated far from any point (density well below the typical)
+    ms.compute_selection_by_condition_per_vertex(condselect=f"q < {0.25 * np.median(quality)}")
     ms.meshing_remove_selected_vertices()
     ms.meshing_remove_connected_component_by_face_number(mincomponentsize=ms.current_mesh().face_number() // 4)
     ms.meshing_remove_unreferenced_vertices()
