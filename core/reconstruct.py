@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .colmap_dense import colmap_depth_maps, image_names
 from .errors import EStopError
 from .photos import check_photos, read_photo
 
@@ -43,6 +44,7 @@ class ReconstructionOptions:
     poisson_depth: int = 9
     max_features: int = 8192
     workspace: str = ""               # where pycolmap's database goes; empty: a temporary folder
+    colmap_binary: str = ""           # a CUDA build of the colmap program: its PatchMatch makes the depth maps
 
 
 @dataclass
@@ -145,12 +147,18 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None):
         raise EStopError("The silhouettes do not agree on any volume: check the cameras (or the capture mode) "
                          "and the silhouette threshold.")
     field_ = np.clip(hull / grid.truncation, -1.0, 1.0)
-    if options.stereo:
+    if options.stereo and options.colmap_binary:
+        steps.begin("stereo", "Matching the photos (COLMAP PatchMatch)")
+        with tempfile.TemporaryDirectory(dir=options.workspace or None) as workspace:
+            depths = colmap_depth_maps(options.colmap_binary, cams, masks, _depth_range(cams, grid),
+                                       options.stereo_scale, workspace, steps.report)
+    elif options.stereo:
         steps.begin("stereo", "Matching the photos (plane sweep)")
         depths = []
         for i in range(len(cams)):
             steps.report(i / len(cams), f"Depth map {i + 1} of {len(cams)}")
             depths.append(plane_sweep_depth(i, cams, images, masks, grid, hull, options))
+    if options.stereo:
         steps.begin("fusion", "Fusing the depth maps")
         field_ = fuse_depths(grid, field_, cams, depths, options.stereo_scale)
     steps.begin("surface", "Building the surface")
@@ -191,8 +199,7 @@ def solve_cameras(paths, photos, options, steps, masks=None):
     import pycolmap
 
     pycolmap.logging.minloglevel = 2  # warnings and errors only: the progress bar says what happens
-    folder = os.path.commonpath([os.path.dirname(os.path.abspath(p)) for p in paths])
-    names = [os.path.relpath(os.path.abspath(p), folder) for p in paths]
+    folder, names = image_names(paths)
     with tempfile.TemporaryDirectory(dir=options.workspace or None) as workspace:
         database = os.path.join(workspace, "database.db")
         reader = pycolmap.ImageReaderOptions()
@@ -340,6 +347,10 @@ class VoxelGrid:
         z, rest = np.divmod(index, nx * ny)
         y, x = np.divmod(rest, nx)
         return self.origin + self.spacing * np.stack([x, y, z], axis=1)
+
+    def corners(self):
+        return self.origin + self.spacing * (np.array(self.shape) - 1) * np.array(
+            [[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
 
     def sample(self, values, X):
         """Trilinear lookup of a field given per voxel (flat, x fastest) at points ``X``."""
@@ -542,11 +553,15 @@ def plane_sweep_depth(index, cams, images, masks, grid, hull, options):
     return depth
 
 
+def _depth_range(cams, grid):
+    """The nearest and farthest camera depth of the grid's box over all cameras."""
+    z = np.array([(grid.corners() @ c["R"].T + c["t"])[:, 2] for c in cams])
+    return max(z.min(), 1e-6 * z.max()), z.max()
+
+
 def _hull_entry(C, rays, grid, hull, steps=160):
     """Depth at which each ray first enters the hull (linear between samples), inf if never."""
-    corners = grid.origin + grid.spacing * (np.array(grid.shape) - 1) * np.array(
-        [[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
-    distances = np.linalg.norm(corners - C, axis=1)
+    distances = np.linalg.norm(grid.corners() - C, axis=1)
     scale = np.linalg.norm(rays, axis=1)
     near, far = distances.min() / scale, distances.max() / scale
     entry = np.full(len(rays), np.inf)

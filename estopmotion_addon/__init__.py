@@ -5,9 +5,9 @@ Nothing here imports operators or panels; they import this.
 
 import bpy
 
-from . import overlay, properties
+from . import overlay, preferences, properties
 
-CLASSES = properties.CLASSES
+CLASSES = (*preferences.CLASSES, *properties.CLASSES)
 
 
 def attach_state():

@@ -11,6 +11,7 @@ from ..core.photos import check_photos, photo_files, read_photo
 from ..core.reconstruct import ReconstructionOptions, reconstruct, silhouette
 from ..estopmotion_addon import mesh_bridge
 from ..estopmotion_addon.photo_cameras import add_photo_cameras
+from ..estopmotion_addon.preferences import colmap_binary
 from .base import EStopOperator
 from .job_operator import JobOperator
 
@@ -134,7 +135,8 @@ class ESTOPMOTION_OT_reconstruct(JobOperator, bpy.types.Operator):
         if pose.capture_mode == 'CALIBRATED':
             cameras = calibrated_cameras(bpy.path.abspath(pose.calibration_file), paths)
         options = ReconstructionOptions(mode=pose.capture_mode, photos_per_turn=pose.photos_per_turn,
-                                        silhouette_threshold=state.silhouette_threshold, stereo=state.stereo)
+                                        silhouette_threshold=state.silhouette_threshold, stereo=state.stereo,
+                                        colmap_binary=colmap_binary(context))
         pose_name = pose.name
 
         def work(progress):

@@ -1,5 +1,6 @@
 import bpy
 
+from ..estopmotion_addon.preferences import colmap_binary
 from .base import EStopPanel
 
 
@@ -26,6 +27,9 @@ class ESTOPMOTION_PT_scans(EStopPanel, bpy.types.Panel):
         row.prop(state, "silhouette_threshold", text="Silhouette")
         row.operator("estopmotion.preview_silhouette", text="", icon='HIDE_OFF')
         layout.prop(state, "stereo", text="Stereo (recovers hollows)")
+        if state.stereo:
+            layout.label(text="Stereo by " + ("COLMAP (CUDA)" if colmap_binary(context) else "CPU plane sweep"
+                                              " (a CUDA COLMAP can be set in the preferences)"))
         layout.operator("estopmotion.reconstruct", icon='MESH_MONKEY')
         if state.last_reconstruction:
             layout.label(text=state.last_reconstruction)

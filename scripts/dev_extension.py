@@ -8,6 +8,8 @@ import importlib.util
 import pathlib
 import sys
 
+import bpy
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
@@ -21,4 +23,6 @@ def load_from_source():
     sys.modules["estopmotion"] = module
     spec.loader.exec_module(module)
     module.register()
+    if bpy.context.preferences.addons.get("estopmotion") is None:  # as if enabled: its preferences exist
+        bpy.context.preferences.addons.new().module = "estopmotion"
     return module

@@ -48,6 +48,7 @@ camera = solve_camera(project(K, np.eye(3), np.zeros(3), X), X, (640, 480), 800.
 bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=3)
 cleaned = bpy.ops.estopmotion.clean_mesh(target_faces=300)
 cleaned_faces = len(bpy.context.active_object.data.polygons)
+prefs = bpy.context.preferences.addons[module_name].preferences
 import pycolmap  # noqa: E402
 import pymeshlab  # noqa: E402
 import scipy  # noqa: E402
@@ -58,7 +59,7 @@ print("RESULT " + json.dumps({
     "package_file": package.__file__, "enabled": module_name in enabled,
     "operator_module": operator_module, "scipy": scipy.__file__, "igl": igl.__file__,
     "pycolmap": pycolmap.__file__, "camera_rms": camera.rms_px, "pymeshlab": pymeshlab.__file__,
-    "cleaned": sorted(cleaned), "cleaned_faces": cleaned_faces,
+    "cleaned": sorted(cleaned), "cleaned_faces": cleaned_faces, "colmap_binary": prefs.colmap_binary,
 }))
 sys.stdout.flush()
 os._exit(0)  # see tests/conftest.py: bpy 4.5 can hang in its exit handlers

@@ -46,6 +46,7 @@ def test_zip_installs_enables_and_runs(tmp_path):
     assert result["keys"] == ["Basis", "EStop 0.250", "EStop 0.500", "EStop 0.750", "EStop target", "EStop registered"]
     assert result["camera_rms"] < 1e-6
     assert result["cleaned"] == ["FINISHED"] and result["cleaned_faces"] == 300
+    assert result["colmap_binary"] == ""  # the preferences exist under the installed package's name
     # scipy, libigl and pycolmap came from the zip's wheels, for this Python.
     for module in ("scipy", "igl", "pycolmap", "pymeshlab"):
         assert result[module].startswith(str(tmp_path / "user" / "extensions" / ".local")), result[module]

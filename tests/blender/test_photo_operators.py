@@ -7,6 +7,7 @@ import pytest
 from core.cleanup import mesh_report
 from core.procedural import clay_character
 from scene_helpers import mesh_object
+from shared_data import require_shared
 
 
 def write_png(path, array):
@@ -104,3 +105,20 @@ def test_cleaning_refuses_a_mesh_with_shape_keys():
     with pytest.raises(RuntimeError, match="has shape keys"):
         bpy.ops.estopmotion.clean_mesh()
     assert len(obj.data.polygons) == len(F)
+
+
+def test_the_colmap_program_of_the_preferences_is_used_for_stereo(tmp_path):
+    from estopmotion.estopmotion_addon.preferences import ADDON_ID
+
+    ring = require_shared("middlebury", "dinoSparseRing")
+    prefs = bpy.context.preferences.addons[ADDON_ID].preferences
+    bpy.ops.estopmotion.import_photos(directory=str(ring), capture_mode='CALIBRATED',
+                                      calibration_file=str(ring / "dinoSR_par.txt"))
+    objects = len(bpy.data.objects)
+    prefs.colmap_binary = str(tmp_path / "colmap")
+    try:
+        with pytest.raises(RuntimeError, match="no COLMAP program at .*colmap'.*preferences"):
+            bpy.ops.estopmotion.reconstruct()
+    finally:
+        prefs.colmap_binary = ""
+    assert len(bpy.data.objects) == objects and bpy.context.scene.estopmotion.key_poses[0].object is None
