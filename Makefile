@@ -49,6 +49,7 @@ bench-camera: $(VENV52)/.installed
 
 bench-recon: $(VENV52)/.installed
 	$(VENV52)/bin/python scripts/bench_recon.py
+	$(VENV52)/bin/python scripts/bench_recon.py --memory
 
 bench-nricp: $(VENV52)/.installed
 	$(VENV52)/bin/pip install --quiet -r requirements/bench.txt

@@ -24,21 +24,23 @@ def image_names(paths):
     return folder, [os.path.relpath(os.path.abspath(p), folder).replace(os.sep, "/") for p in paths]
 
 
-def write_text_model(folder, cams, names):
-    """A COLMAP sparse model in text form: one PINHOLE camera per photo, no points."""
+def write_text_model(folder, cams, names, ids=None):
+    """A COLMAP sparse model in text form: one PINHOLE camera per photo, no points; ``ids``: each
+    photo's (image id, camera id), by default 1, 2, ... for both."""
     from scipy.spatial.transform import Rotation
 
+    ids = ids or [(i, i) for i in range(1, len(cams) + 1)]
     os.makedirs(folder, exist_ok=True)
     with open(os.path.join(folder, "cameras.txt"), "w") as out:
-        for i, cam in enumerate(cams, 1):
+        for (_, i), cam in zip(ids, cams):
             K = cam["K"]
             params = " ".join(f"{float(x):.17g}" for x in (K[0, 0], K[1, 1], K[0, 2], K[1, 2]))
             out.write(f"{i} PINHOLE {cam['width']} {cam['height']} {params}\n")
     with open(os.path.join(folder, "images.txt"), "w") as out:
-        for i, (cam, name) in enumerate(zip(cams, names), 1):
+        for (image_id, camera_id), cam, name in zip(ids, cams, names):
             x, y, z, w = Rotation.from_matrix(cam["R"]).as_quat()
             pose = " ".join(f"{float(v):.17g}" for v in (w, x, y, z, *cam["t"]))
-            out.write(f"{i} {pose} {i} {name}\n\n")  # the empty line: no 2D points
+            out.write(f"{image_id} {pose} {camera_id} {name}\n\n")  # the empty line: no 2D points
     open(os.path.join(folder, "points3D.txt"), "w").close()
 
 

@@ -185,3 +185,34 @@ def mesh_mask(vertices, faces, camera):
 
 def mask_iou(a, b):
     return float((a & b).sum() / max((a | b).sum(), 1))
+
+
+def middlebury_silhouette(image, camera, box):
+    """Ground-truth silhouette of a Middlebury multi-view photo: the dataset's own threshold (any
+    channel above 0.19 on the black backdrop), closed over its dark shadows (dilated and eroded by
+    10 px: its recipe erodes only 7 and so grows the outline by 3 px on purpose, for conservative
+    hulls), kept inside the projection of the dataset's tight bounding box (``box``: (2, 3)
+    corners), which drops the black drape that catches light in some views."""
+    from scipy import ndimage
+
+    def disk(r):
+        y, x = np.mgrid[-r:r + 1, -r:r + 1]
+        return x * x + y * y <= r * r
+
+    mask = np.asarray(image).max(axis=2) / 255.0 > 0.19
+    mask = ndimage.binary_erosion(ndimage.binary_dilation(mask, disk(10)), disk(10), border_value=1)
+    lo, hi = np.asarray(box, dtype=np.float64)
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    # the box's faces as triangles (corner index bits: x 4, y 2, z 1)
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    faces = [(a, b, c) for a, b, c, d in quads] + [(a, c, d) for a, b, c, d in quads]
+    return mask & mesh_mask(corners, np.array(faces), camera)
+
+
+def middlebury_box(readme):
+    """The tight bounding box a Middlebury set's README.txt gives: (2, 3) corners."""
+    import re
+
+    text = open(readme).read()
+    numbers = re.findall(r"\(([-\d.eE]+) ([-\d.eE]+) ([-\d.eE]+)\)", text[text.lower().index("bounding box"):])
+    return np.array(numbers[:2], dtype=np.float64)

@@ -17,12 +17,13 @@ y down, pixels from the top-left corner), ``width``, ``height``, ``path``.
 
 import os
 import tempfile
+import threading
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .colmap_dense import colmap_depth_maps, image_names
+from .colmap_dense import colmap_depth_maps, image_names, write_text_model
 from .errors import EStopError
 from .photos import check_photos, read_photo
 
@@ -55,7 +56,7 @@ class Reconstruction:
     cameras: list
     registered: int
     total: int
-    reprojection_error: float  # px, mean over the sparse points (0 with given cameras)
+    reprojection_error: float  # px, mean over the sparse points (triangulated with given cameras)
     warnings: list = field(default_factory=list)
     timings: dict = field(default_factory=dict)
 
@@ -82,12 +83,20 @@ class _Steps:
         self.current, self._t = name, time.perf_counter()
         self.report(0.0, message)
 
-    def report(self, within, message):
-        fraction = self.done + self.weights[self.current] * min(max(within, 0.0), 1.0)
+    def poll(self, within=None, message=None):
+        """Reports progress (the last one again when called without arguments); False once the
+        caller asked to cancel."""
+        if within is not None:
+            self._within, self._message = min(max(within, 0.0), 1.0), message
+        fraction = self.done + self.weights[self.current] * self._within
         elapsed = time.perf_counter() - self._start
+        message = self._message
         if fraction > 0.05:  # the step weights are measured shares of the time
             message += f", about {max(elapsed * (1 - fraction) / fraction, 1.0):.0f} s left"
-        if self.progress(fraction, message) is False:
+        return self.progress(fraction, message) is not False
+
+    def report(self, within, message):
+        if not self.poll(within, message):
             raise EStopError("Reconstruction cancelled.")
 
     def _finish(self):
@@ -113,19 +122,24 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None):
     paths = [os.fspath(p) for p in image_paths]
     photos = check_photos(paths)
     steps = _Steps(progress, options.stereo)
-    warnings = []
+    warnings, known_masks = [], {}
 
     steps.begin("cameras", "Solving cameras")
     if cameras is not None:
         if len(cameras) != len(paths):
             raise EStopError(f"{len(cameras)} cameras for {len(paths)} photos: give one camera per photo.")
         cams = [dict(c, path=p, width=photos.width, height=photos.height) for c, p in zip(cameras, paths)]
-        reprojection = 0.0
+        points, reprojection = triangulate_given_cameras(cams, options, steps)
+        if points < 10 or reprojection > 2.0:
+            warnings.append(
+                f"The calibration does not fit the photos well ({points} points triangulated, mean reprojection "
+                f"error {reprojection:.1f} px): check that the calibration file belongs to these photos, "
+                "in this order, or use Free capture.")
     else:
-        masks_for_features = None
         if options.mode == "TURNTABLE":  # the backdrop stands still while the figure turns: ignore it
-            masks_for_features = [silhouette(read_photo(p), options.silhouette_threshold) for p in paths]
-        cams, reprojection = solve_cameras(paths, photos, options, steps, masks_for_features)
+            known_masks = {p: silhouette(read_photo(p), options.silhouette_threshold) for p in paths}
+        cams, reprojection = solve_cameras(paths, photos, options, steps,
+                                           [known_masks[p] for p in paths] if known_masks else None)
         cams = upright_cameras(cams)
     registered = len(cams)
     if registered < 0.7 * len(paths):
@@ -135,7 +149,9 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None):
 
     steps.begin("silhouettes", "Separating the figure from the backdrop")
     images = [read_photo(c["path"]) for c in cams]
-    masks = [silhouette(image, options.silhouette_threshold) for image in images]
+    masks = [known_masks.get(c["path"]) for c in cams]
+    masks = [silhouette(image, options.silhouette_threshold) if mask is None else mask
+             for image, mask in zip(images, masks)]
     if min(m.mean() for m in masks) < 1e-4:
         raise EStopError("In some photos nothing stands out from the backdrop: lower the silhouette threshold "
                          "or shoot on a plainer backdrop.")
@@ -194,46 +210,97 @@ def turntable_pairs(count, per_turn=0, reach=3):
     return sorted((min(a, b), max(a, b)) for a, b in pairs if a != b)
 
 
+class _Cancellable:
+    """A pycolmap CancellationToken that a watcher thread cancels once the caller asks to (pycolmap's
+    long calls take a token but call nothing back); leaving the block then raises EStopError."""
+
+    def __init__(self, steps):
+        import pycolmap
+
+        self.token, self.steps, self._stop = pycolmap.CancellationToken(), steps, threading.Event()
+
+    def __enter__(self):
+        def watch():
+            while not self._stop.wait(0.25):
+                if not self.steps.poll():
+                    self.token.cancel()
+                    return
+
+        self._watcher = threading.Thread(target=watch, name="E-StopMotion cancel", daemon=True)
+        self._watcher.start()
+        return self.token
+
+    def __exit__(self, kind, error, trace):
+        self._stop.set()
+        self._watcher.join()
+        if self.token.is_cancelled and (kind is None or issubclass(kind, InterruptedError)):  # pycolmap's
+            raise EStopError("Reconstruction cancelled.") from error
+
+
+def _extract_features(database, folder, names, options, token, single_camera, focal_px=None, masks=None):
+    """SIFT features into ``database``: one SIMPLE_PINHOLE camera for all photos (to be solved),
+    or a PINHOLE camera per photo (given cameras replace them)."""
+    import pycolmap
+
+    pycolmap.logging.minloglevel = 2  # warnings and errors only: the progress bar says what happens
+    reader = pycolmap.ImageReaderOptions()
+    reader.camera_model = "SIMPLE_PINHOLE" if single_camera else "PINHOLE"
+    if focal_px:
+        reader.camera_params = focal_px
+    if masks is not None:
+        reader.mask_path = os.path.join(os.path.dirname(database), "masks")
+        for name, mask in zip(names, masks):
+            target = os.path.join(reader.mask_path, name + ".png")
+            os.makedirs(os.path.dirname(target), exist_ok=True)
+            grown = _dilate(mask, max(3, int(0.02 * max(mask.shape))))
+            pycolmap.Bitmap.from_array(np.where(grown, 255, 0).astype(np.uint8)).write(target)
+    extraction = pycolmap.FeatureExtractionOptions()
+    extraction.sift.max_num_features = options.max_features
+    extraction.sift.peak_threshold = 0.002  # clay has soft texture: COLMAP's default finds too few points
+    mode = pycolmap.CameraMode.SINGLE if single_camera else pycolmap.CameraMode.PER_IMAGE
+    pycolmap.extract_features(database, folder, image_names=names, camera_mode=mode, reader_options=reader,
+                              extraction_options=extraction, device=pycolmap.Device.cpu, cancellation_token=token)
+
+
+def _match_pairs(database, names, pairs, token):
+    import pycolmap
+
+    pair_file = os.path.join(os.path.dirname(database), "pairs.txt")
+    with open(pair_file, "w") as out:
+        for a, b in pairs:
+            out.write(f"{names[a]} {names[b]}\n")
+    pairing = pycolmap.ImportedPairingOptions()
+    pairing.match_list_path = pair_file
+    pycolmap.match_image_pairs(database, pairing_options=pairing, device=pycolmap.Device.cpu,
+                               cancellation_token=token)
+
+
 def solve_cameras(paths, photos, options, steps, masks=None):
     """Cameras of the photos pycolmap can register, and the mean reprojection error (px)."""
     import pycolmap
 
-    pycolmap.logging.minloglevel = 2  # warnings and errors only: the progress bar says what happens
     folder, names = image_names(paths)
-    with tempfile.TemporaryDirectory(dir=options.workspace or None) as workspace:
+    with tempfile.TemporaryDirectory(dir=options.workspace or None) as workspace, _Cancellable(steps) as token:
         database = os.path.join(workspace, "database.db")
-        reader = pycolmap.ImageReaderOptions()
-        reader.camera_model = "SIMPLE_PINHOLE"
-        if photos.focal_px:
-            reader.camera_params = f"{photos.focal_px},{photos.width / 2},{photos.height / 2}"
-        if masks is not None:
-            reader.mask_path = os.path.join(workspace, "masks")
-            for name, mask in zip(names, masks):
-                target = os.path.join(reader.mask_path, name + ".png")
-                os.makedirs(os.path.dirname(target), exist_ok=True)
-                grown = _dilate(mask, max(3, int(0.02 * max(mask.shape))))
-                pycolmap.Bitmap.from_array(np.where(grown, 255, 0).astype(np.uint8)).write(target)
-        extraction = pycolmap.FeatureExtractionOptions()
-        extraction.sift.max_num_features = options.max_features
-        extraction.sift.peak_threshold = 0.002  # clay has soft texture: COLMAP's default finds too few points
         steps.report(0.05, "Finding features")
-        pycolmap.extract_features(database, folder, image_names=names, camera_mode=pycolmap.CameraMode.SINGLE,
-                                  reader_options=reader, extraction_options=extraction, device=pycolmap.Device.cpu)
+        focal = f"{photos.focal_px},{photos.width / 2},{photos.height / 2}" if photos.focal_px else None
+        _extract_features(database, folder, names, options, token, True, focal, masks)
         steps.report(0.25, "Matching features")
         if options.mode == "TURNTABLE":
-            pair_file = os.path.join(workspace, "pairs.txt")
-            with open(pair_file, "w") as out:
-                for a, b in turntable_pairs(len(names), options.photos_per_turn):
-                    out.write(f"{names[a]} {names[b]}\n")
-            pairing = pycolmap.ImportedPairingOptions()
-            pairing.match_list_path = pair_file
-            pycolmap.match_image_pairs(database, pairing_options=pairing, device=pycolmap.Device.cpu)
+            _match_pairs(database, names, turntable_pairs(len(names), options.photos_per_turn), token)
         else:
-            pycolmap.match_exhaustive(database, device=pycolmap.Device.cpu)
+            pycolmap.match_exhaustive(database, device=pycolmap.Device.cpu, cancellation_token=token)
         steps.report(0.6, "Solving camera poses")
         mapping = pycolmap.IncrementalPipelineOptions()
         mapping.ba_refine_principal_point = False
-        models = pycolmap.incremental_mapping(database, folder, os.path.join(workspace, "sparse"), options=mapping)
+        placed = []
+
+        def next_image():
+            placed.append(1)
+            steps.poll(0.6 + 0.4 * min(len(placed) / len(paths), 1.0), f"Solving camera poses ({len(placed)} placed)")
+
+        models = pycolmap.incremental_mapping(database, folder, os.path.join(workspace, "sparse"), options=mapping,
+                                              next_image_callback=next_image, cancellation_token=token)
     if not models:
         raise EStopError(
             "No camera could be solved from the photos: the figure needs more texture (paint marks or stickers "
@@ -250,6 +317,35 @@ def solve_cameras(paths, photos, options, steps, masks=None):
                      "t": np.array(pose.translation), "width": camera.width, "height": camera.height,
                      "path": by_name[image.name]})
     return cams, float(model.compute_mean_reprojection_error())
+
+
+def triangulate_given_cameras(cams, options, steps):
+    """Sparse points from the given cameras (pycolmap's triangulate_points on SIFT matches between
+    neighbouring views): how many, and their mean reprojection error in px, say whether the
+    calibration fits the photos."""
+    import pycolmap
+
+    folder, names = image_names([c["path"] for c in cams])
+    focus = _focus(cams)
+    # wider than stereo's neighbours: SIFT still matches a few points across sparse rings (45 degrees apart)
+    pairs = sorted({(min(i, j), max(i, j)) for i in range(len(cams))
+                    for j in _neighbours(i, cams, 6, focus, max_angle=65.0)})
+    with tempfile.TemporaryDirectory(dir=options.workspace or None) as workspace, _Cancellable(steps) as token:
+        database = os.path.join(workspace, "database.db")
+        steps.report(0.05, "Finding features")
+        _extract_features(database, folder, names, options, token, False)
+        steps.report(0.4, "Matching features")
+        _match_pairs(database, names, pairs, token)
+        steps.report(0.8, "Checking the calibration (triangulating)")
+        db = pycolmap.Database.open(database)
+        ids = {image.name: (image.image_id, image.camera_id) for image in db.read_all_images()}
+        db.close()  # before the folder goes (Windows keeps open files)
+        given = os.path.join(workspace, "given")
+        write_text_model(given, cams, names, ids=[ids[name] for name in names])
+        model = pycolmap.triangulate_points(pycolmap.Reconstruction(given), database, folder,
+                                            os.path.join(workspace, "triangulated"), cancellation_token=token)
+    points = model.num_points3D()
+    return points, float(model.compute_mean_reprojection_error()) if points else float("inf")
 
 
 def _moved(cam, R, c):
@@ -300,7 +396,9 @@ def _dilate(mask, radius):
 
 def silhouette(image, threshold=0.12):
     """Where the figure is: pixels whose colour is further than ``threshold`` (0..1) from the
-    backdrop's (the median colour of the photo's border), holes filled, specks dropped.
+    backdrop's (the median colour of the photo's border), small holes filled (a highlight or a
+    backdrop-coloured patch of paint; larger ones are the backdrop seen through the figure, between
+    an arm and the body), specks dropped.
 
     An edge pixel is half figure when its distance is half the figure's there, whatever the
     threshold: so along the outline each pixel is cut at half the mean distance of the figure
@@ -321,7 +419,10 @@ def silhouette(image, threshold=0.12):
     mask[edge] = (distance > np.maximum(0.5 * around, threshold / 3.0))[edge]
     mask = ndimage.binary_opening(mask, structure=_disk(1))
     mask = ndimage.binary_closing(mask, structure=_disk(max(1, int(0.0015 * np.hypot(h, w)))), border_value=0)
-    mask = ndimage.binary_fill_holes(mask)
+    holes, count = ndimage.label(ndimage.binary_fill_holes(mask) & ~mask)
+    if count:
+        sizes = np.bincount(holes.ravel())[1:]
+        mask |= np.isin(holes, 1 + np.flatnonzero(sizes < 0.01 * mask.sum()))
     labels, count = ndimage.label(mask)
     if count > 1:
         sizes = np.bincount(labels.ravel())[1:]
@@ -634,26 +735,32 @@ def surface_from_field(grid, values, poisson_depth=9):
     return m.vertex_matrix().astype(np.float64), m.face_matrix().astype(np.int64)
 
 
-def vertex_colours(V, F, cams, images, zbuffer_scale=4):
-    """Per vertex, the colour from the photo that sees it most squarely (a vertex hidden behind
-    another part of the mesh in a photo is not coloured from it)."""
+def vertex_colours(V, F, cams, images):
+    """Per vertex, the colour (sRGB in [0, 1], as in the photos) from the photo that sees it most
+    squarely."""
     import igl
 
-    N = igl.per_vertex_normals(V, F)
-    best = np.full(len(V), -np.inf)
-    colours = np.full((len(V), 3), 0.5)
-    extent = np.linalg.norm(V.max(axis=0) - V.min(axis=0))
+    return photo_colours(V, igl.per_vertex_normals(V, F), cams, images, zbuffer_scale=4)
+
+
+def photo_colours(P, N, cams, images, zbuffer_scale=2):
+    """Per surface point ``P`` (dense enough to hide what lies behind it) with normal ``N``: the
+    colour from the photo that sees it most squarely; a point hidden behind another part of the
+    surface in a photo is not coloured from it."""
+    best = np.full(len(P), -np.inf)
+    colours = np.full((len(P), 3), 0.5)
+    extent = np.linalg.norm(P.max(axis=0) - P.min(axis=0))
     for cam, image in zip(cams, images):
-        u, v, z = _project(cam, V)
+        u, v, z = _project(cam, P)
         h, w = image.shape[:2]
         inside = (z > 0) & (u >= 0) & (v >= 0) & (u <= w - 1) & (v <= h - 1)
         iu = (u[inside] / zbuffer_scale).astype(np.int64)
         iv = (v[inside] / zbuffer_scale).astype(np.int64)
         buffer = np.full((h // zbuffer_scale + 1, w // zbuffer_scale + 1), np.inf)
         np.minimum.at(buffer, (iv, iu), z[inside])
-        visible = np.zeros(len(V), dtype=bool)
+        visible = np.zeros(len(P), dtype=bool)
         visible[inside] = z[inside] <= buffer[iv, iu] + 0.01 * extent
-        view = _centre(cam) - V
+        view = _centre(cam) - P
         facing = np.einsum("ij,ij->i", N, view) / np.linalg.norm(view, axis=1)
         take = visible & (facing > best)
         if take.any():

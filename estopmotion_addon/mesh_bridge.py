@@ -128,8 +128,20 @@ def load_image(filepath, what="frame"):
     return image
 
 
+def _linear(srgb):
+    """Photo and file colours are sRGB-encoded; float colour attributes hold linear values."""
+    c = np.clip(np.asarray(srgb, dtype=np.float64), 0.0, 1.0)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def _srgb(linear):
+    c = np.clip(np.asarray(linear, dtype=np.float64), 0.0, 1.0)
+    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * c ** (1 / 2.4) - 0.055)
+
+
 def new_mesh(name, V, F, colours=None):
-    """A mesh datablock from triangle arrays (bulk writes), with optional per-vertex colours (N, 3)."""
+    """A mesh datablock from triangle arrays (bulk writes), with optional per-vertex colours
+    (N, 3), sRGB-encoded like the photos they come from."""
     V, F = np.asarray(V), np.asarray(F)
     mesh = bpy.data.meshes.new(name)
     mesh.vertices.add(len(V))
@@ -141,7 +153,7 @@ def new_mesh(name, V, F, colours=None):
     mesh.polygons.foreach_set("loop_total", np.full(len(F), 3, dtype=np.int32))
     mesh.update()
     if colours is not None:
-        rgba = np.concatenate([np.asarray(colours), np.ones((len(V), 1))], axis=1)
+        rgba = np.concatenate([_linear(colours), np.ones((len(V), 1))], axis=1)
         attribute = mesh.color_attributes.new(PHOTO_COLOURS, 'FLOAT_COLOR', 'POINT')
         attribute.data.foreach_set("color", rgba.astype(np.float32).ravel())
         mesh.color_attributes.active_color = attribute
@@ -172,10 +184,65 @@ def photo_colour_material():
 
 
 def point_colours(obj, name=PHOTO_COLOURS):
-    """The (N, 3) per-vertex colours of a colour attribute, or None when the mesh has none."""
+    """The (N, 3) per-vertex colours of a colour attribute, sRGB-encoded (as ``new_mesh`` takes
+    them), or None when the mesh has none."""
     attribute = obj.data.color_attributes.get(name)
     if attribute is None or attribute.domain != 'POINT':
         return None
     rgba = np.empty(len(obj.data.vertices) * 4, dtype=np.float32)
     attribute.data.foreach_get("color", rgba)
-    return rgba.reshape(-1, 4)[:, :3].astype(np.float64)
+    return _srgb(rgba.reshape(-1, 4)[:, :3])
+
+
+PHOTO_TEXTURE = "EStop photo texture"  # the UV layer's name, and the start of the image's and material's
+
+
+def world_triangles(obj):
+    """World-space vertices and triangles of a mesh made only of triangles (so that face i's
+    corners are its loops, in order, and a per-corner UV can be written back)."""
+    mesh = _mesh_of(obj, "mesh")
+    totals, corners = polygon_signature(obj)
+    if len(totals) == 0 or (totals != 3).any():
+        raise EStopError(f"'{obj.name}' has {'no faces' if len(totals) == 0 else 'faces other than triangles'}: "
+                         "clean it first (Clean Mesh), which leaves triangles.")
+    starts = np.empty(len(mesh.polygons), dtype=np.int32)
+    mesh.polygons.foreach_get("loop_start", starts)
+    F = corners[starts[:, None] + np.arange(3)].astype(np.int64)
+    M = np.array(obj.matrix_world, dtype=np.float64)
+    return vertex_array(obj) @ M[:3, :3].T + M[:3, 3], F
+
+
+def write_photo_texture(obj, image_rgb, uv):
+    """The baked texture as the mesh's UV layer, a packed image and the material that shows it
+    (replacing the first material)."""
+    mesh = obj.data
+    starts = np.empty(len(mesh.polygons), dtype=np.int32)
+    mesh.polygons.foreach_get("loop_start", starts)
+    per_loop = np.zeros((len(mesh.loops), 2), dtype=np.float32)
+    per_loop[starts[:, None] + np.arange(3)] = uv
+    layer = mesh.uv_layers.get(PHOTO_TEXTURE) or mesh.uv_layers.new(name=PHOTO_TEXTURE)
+    layer.data.foreach_set("uv", per_loop.ravel())
+    mesh.uv_layers.active = layer
+    h, w = image_rgb.shape[:2]
+    name = f"{PHOTO_TEXTURE} {obj.name}"
+    image = bpy.data.images.get(name)
+    if image is not None:
+        bpy.data.images.remove(image)
+    image = bpy.data.images.new(name, w, h)
+    rgba = np.concatenate([image_rgb, np.ones((h, w, 1), dtype=np.float32)], axis=2)[::-1]  # Blender's rows go up
+    image.pixels.foreach_set(np.ascontiguousarray(rgba, dtype=np.float32).ravel())
+    image.pack()
+    material = bpy.data.materials.get(name) or bpy.data.materials.new(name)
+    if not material.node_tree:
+        material.use_nodes = True
+    nodes = material.node_tree.nodes
+    bsdf = next(n for n in nodes if n.bl_idname == 'ShaderNodeBsdfPrincipled')
+    texture = next((n for n in nodes if n.bl_idname == 'ShaderNodeTexImage'), None) or nodes.new('ShaderNodeTexImage')
+    texture.image = image
+    material.node_tree.links.new(texture.outputs['Color'], bsdf.inputs['Base Color'])
+    bsdf.inputs['Roughness'].default_value = 0.8
+    if mesh.materials:
+        mesh.materials[0] = material
+    else:
+        mesh.materials.append(material)
+    return image, material

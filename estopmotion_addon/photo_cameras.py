@@ -1,11 +1,12 @@
-"""Blender cameras for photos with known cameras (a calibration file now, a reconstruction later)."""
+"""Blender cameras for photos with known cameras (a calibration file or a reconstruction), and back."""
 
 import os
 
 import bpy
+import numpy as np
 from mathutils import Matrix
 
-from ..core.camera import blender_camera
+from ..core.camera import BlenderCamera, blender_camera, cv_camera
 from ..core.errors import EStopError
 
 COLLECTION = "EStop Cameras"
@@ -52,3 +53,24 @@ def add_photo_cameras(scene, cameras, collection_name=COLLECTION, prefix=""):
     if scene.camera is None:
         scene.camera = made[0]
     return made
+
+
+def photo_cameras_of(collection_name):
+    """The cameras of ``collection_name`` back as dicts {K, R, t, width, height, path} (in world
+    space, as the artist may have moved them), for cameras whose background is a photo on disk."""
+    collection = bpy.data.collections.get(collection_name)
+    cameras = []
+    for obj in (collection.objects if collection is not None else ()):
+        data = obj.data if obj.type == 'CAMERA' else None
+        image = data.background_images[0].image if data is not None and len(data.background_images) else None
+        path = bpy.path.abspath(image.filepath) if image is not None else ""
+        if not os.path.isfile(path):
+            continue
+        width, height = image.size
+        K, R, t = cv_camera(BlenderCamera(np.array(obj.matrix_world), data.lens, data.sensor_width,
+                                          data.shift_x, data.shift_y, width, height))
+        cameras.append({"K": K, "R": R, "t": t, "width": width, "height": height, "path": path})
+    if not cameras:
+        raise EStopError(f"No cameras with photos in the collection '{collection_name}': reconstruct the key pose "
+                         "from its photos first (that makes its cameras).")
+    return cameras

@@ -1,6 +1,7 @@
 from . import (align_camera, cameras, chain, cleaning, compositing, export_game, interpolate, landmarks,
-               pick_image_points, pick_landmarks, reconstruction, register)
+               pick_image_points, pick_landmarks, reconstruction, register, texture)
 
 CLASSES = (*interpolate.CLASSES, *landmarks.CLASSES, *pick_landmarks.CLASSES, *register.CLASSES, *chain.CLASSES,
            *cameras.CLASSES, *align_camera.CLASSES, *pick_image_points.CLASSES, *compositing.CLASSES,
-           *export_game.CLASSES, *reconstruction.CLASSES, *cleaning.CLASSES)
+           *export_game.CLASSES, *reconstruction.CLASSES, *cleaning.CLASSES,
+           *texture.CLASSES)

@@ -56,7 +56,9 @@ class ESTOPMOTION_OT_clean_mesh(EStopOperator, bpy.types.Operator):
         old = obj.data
         mesh = mesh_bridge.new_mesh(old.name, Vc, Fc, colours)
         for material in old.materials:
-            if material is not None and material.name not in mesh.materials:
+            # a photo texture's UV layout does not survive re-meshing: bake it again after cleaning
+            if material is not None and material.name not in mesh.materials \
+                    and not material.name.startswith(mesh_bridge.PHOTO_TEXTURE):
                 mesh.materials.append(material)
         obj.data = mesh
         if old.users == 0:

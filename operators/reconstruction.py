@@ -149,12 +149,16 @@ class ESTOPMOTION_OT_reconstruct(JobOperator, bpy.types.Operator):
         return work, finish
 
 
+def pose_cameras_collection(pose_name):
+    return f"EStop Cameras {pose_name}"
+
+
 def write_reconstruction(operator, context, pose_name, result):
     scene, state = context.scene, context.scene.estopmotion
     pose = state.key_poses.get(pose_name)
     if pose is None:
         raise EStopError(f"Key pose '{pose_name}' was removed while it was being reconstructed.")
-    add_photo_cameras(scene, result.cameras, collection_name=f"EStop Cameras {pose_name}", prefix=f"{pose_name} ")
+    add_photo_cameras(scene, result.cameras, collection_name=pose_cameras_collection(pose_name), prefix=f"{pose_name} ")
     mesh = mesh_bridge.new_mesh(f"{pose_name} scan", result.vertices, result.faces, result.vertex_colors)
     obj = pose.object
     if obj is not None and obj.name in scene.objects and obj.data.shape_keys is None:

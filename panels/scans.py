@@ -39,6 +39,7 @@ class ESTOPMOTION_PT_scans(EStopPanel, bpy.types.Panel):
         row = box.row(align=True)
         row.operator("estopmotion.clean_mesh", icon='MOD_REMESH')
         row.operator("estopmotion.import_scan", icon='IMPORT')
+        box.operator("estopmotion.bake_texture", icon='TEXTURE')
         for label, text in (("Before", state.last_clean_before), ("After", state.last_clean_after)):
             if text:
                 col = box.column(align=True)

@@ -6,10 +6,13 @@ diagonal against the true mesh, in Free and Turntable capture (cameras solved fr
 result is brought into the truth's frame by the similarity between solved and true camera centres,
 then a few scaled ICP steps) and with the true cameras, each beside the visual hull alone.
 (2) Middlebury dinoSparseRing and templeSparseRing with their cameras: reconstruct from the odd
-views, project the mesh into the even (unseen) views and compare with their silhouettes
-(the dataset's recipe: threshold 0.19, dilate 10 px, erode 7 px).
+views, project the mesh into the even (unseen) views and compare with their silhouettes (the
+dataset's threshold of 0.19, closed by 10 px, inside its published bounding box: see
+core.metrics.middlebury_silhouette).
 
-    python scripts/bench_recon.py [--quick]     # with the bpy module (it renders the photos)
+(3) with --memory, alone: peak memory of a Turntable reconstruction from 60 photos at 2 MP.
+
+    python scripts/bench_recon.py [--quick | --memory]    # with the bpy module (it renders the photos)
 """
 
 import os
@@ -28,7 +31,8 @@ sys.path[:0] = [str(ROOT), str(ROOT / "scripts")]
 from core.camera import read_middlebury_cameras  # noqa: E402
 from core.cleanup import clean_mesh  # noqa: E402
 from core.meshcheck import bounding_box_diagonal  # noqa: E402
-from core.metrics import compare_surfaces, mask_iou, mesh_mask, surface_samples  # noqa: E402
+from core.metrics import (compare_surfaces, mask_iou, mesh_mask, middlebury_box, middlebury_silhouette,  # noqa: E402
+                          surface_samples)
 from core.procedural import clay_character  # noqa: E402
 from core.reconstruct import ReconstructionOptions, reconstruct  # noqa: E402
 from turntable_scene import render_turntable, ring_cameras  # noqa: E402
@@ -81,14 +85,6 @@ def synthetic(width, height, rings):
     return rows
 
 
-def recipe_silhouette(image):
-    from scipy import ndimage
-    from core.reconstruct import _disk
-
-    mask = image.max(axis=2) / 255.0 > 0.19
-    return ndimage.binary_erosion(ndimage.binary_dilation(mask, _disk(10)), _disk(7))
-
-
 def middlebury():
     from core.photos import read_photo
 
@@ -99,6 +95,7 @@ def middlebury():
             print(f"{name}: ../shared/data missing")
             continue
         cameras = read_middlebury_cameras(SHARED / name / par)
+        box = middlebury_box(SHARED / name / "README.txt")
         seen, unseen = cameras[0::2], cameras[1::2]  # views 1, 3, 5 ... in; 2, 4, 6 ... held out
         for stereo in (False, True):
             start = time.perf_counter()
@@ -109,13 +106,35 @@ def middlebury():
             ious = []
             for camera in unseen:
                 image = read_photo(camera["path"])
-                drawn = mesh_mask(Vc, Fc, dict(camera, width=image.shape[1], height=image.shape[0]))
-                ious.append(mask_iou(drawn, recipe_silhouette(image)))
+                camera = dict(camera, width=image.shape[1], height=image.shape[0])
+                ious.append(mask_iou(mesh_mask(Vc, Fc, camera), middlebury_silhouette(image, camera, box)))
             print(f"{name:18s} {'stereo' if stereo else 'visual hull':12s} {np.mean(ious):8.4f} {np.min(ious):8.4f} "
                   f"{elapsed:7.1f}", flush=True)
 
 
+def memory(count=60, width=1632, height=1224):
+    """Peak memory of a Turntable reconstruction with stereo from 60 photos at 2 MP."""
+    import resource
+
+    V, F, colours = clay_character()
+    folder = tempfile.mkdtemp(prefix="estop_bench_memory_")
+    cameras = render_turntable(folder, V, F, colours, ring_cameras(width, height, rings=((12.0, 30), (38.0, 30))))
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2 ** 20
+    start = time.perf_counter()
+    result = reconstruct([c["path"] for c in cameras], None,
+                         ReconstructionOptions(mode="TURNTABLE", photos_per_turn=30))
+    elapsed = time.perf_counter() - start
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2 ** 20
+    print(f"(3) {count} photos at {width}x{height} ({width * height / 1e6:.1f} MP), Turntable with stereo: "
+          f"{result.registered}/{result.total} cameras, {elapsed:.0f} s, peak memory of the whole benchmark "
+          f"process {peak:.2f} GB (before this case {before:.2f} GB) -> {'met' if peak <= 8 else 'MISSED'} (<= 8 GB)")
+
+
 if __name__ == "__main__":
+    if "--memory" in sys.argv:  # alone: its peak is then the reconstruction's, not an earlier case's
+        memory()
+        sys.stdout.flush()
+        os._exit(0)
     quick = "--quick" in sys.argv
     rows = synthetic(*((512, 384) if quick else (1024, 768)), rings=((12.0, 18), (38.0, 18)))
     for mode in ("FREE", "TURNTABLE"):

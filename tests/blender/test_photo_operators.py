@@ -1,6 +1,7 @@
 """The key-pose photo operators: importing photos, previewing silhouettes, reconstructing, cleaning."""
 
 import bpy
+import igl
 import numpy as np
 import pytest
 
@@ -62,9 +63,11 @@ def test_photos_to_a_clean_coloured_key_pose(clay_photos):
     assert "36/36 photos with cameras" in state.last_reconstruction
     colours = np.empty(len(obj.data.vertices) * 4, dtype=np.float32)
     obj.data.color_attributes["EStop photo colours"].data.foreach_get("color", colours)
-    # the clay palette, not the grey backdrop (0.62, 0.66, 0.70) nor the untouched default 0.5
-    rgb = colours.reshape(-1, 4)[:, :3]
-    assert (rgb[:, 0] - rgb[:, 2]).mean() > 0.15
+    # the attribute holds linear colours, as the rendered figure's did: compare with the nearest true vertex
+    truth = clay_character()[2]
+    _, nearest, _ = igl.point_mesh_squared_distance(np.array([v.co for v in obj.data.vertices]), V, F)
+    error = np.abs(colours.reshape(-1, 4)[:, :3] - truth[F[nearest, 0]]).mean()
+    assert error < 0.05, error
 
     bpy.context.view_layer.objects.active = obj
     bpy.ops.estopmotion.clean_mesh(target_faces=4000)
@@ -72,6 +75,26 @@ def test_photos_to_a_clean_coloured_key_pose(clay_photos):
     report = mesh_report(np.array([v.co for v in obj.data.vertices]), np.array([p.vertices for p in obj.data.polygons]))
     assert report.watertight and report.components == 1
     assert "watertight" in state.last_clean_after and obj.data.color_attributes.get("EStop photo colours")
+
+    assert bpy.ops.estopmotion.bake_texture(texels_per_cell=16) == {'FINISHED'}
+    layer = obj.data.uv_layers["EStop photo texture"]
+    image = bpy.data.images["EStop photo texture " + obj.name]
+    assert image.packed_file is not None and tuple(image.size) == (16 * 45, 16 * 45)  # 2 triangles per cell
+    assert obj.data.materials[0].name == "EStop photo texture " + obj.name
+    # the texture at each corner agrees with the vertex colours baked from the same photos
+    uv = np.empty(len(obj.data.loops) * 2, dtype=np.float32)
+    layer.data.foreach_get("uv", uv)
+    pixels = np.empty(image.size[0] * image.size[1] * 4, dtype=np.float32)
+    image.pixels.foreach_get(pixels)
+    pixels = pixels.reshape(image.size[1], image.size[0], 4)  # rows from the bottom, as the UV's v
+    uv = uv.reshape(-1, 2)
+    corner_colours = pixels[(uv[:, 1] * image.size[1]).astype(int), (uv[:, 0] * image.size[0]).astype(int), :3]
+    attribute = np.empty(len(obj.data.vertices) * 4, dtype=np.float32)
+    obj.data.color_attributes["EStop photo colours"].data.foreach_get("color", attribute)
+    corners = np.empty(len(obj.data.loops), dtype=np.int32)
+    obj.data.loops.foreach_get("vertex_index", corners)
+    srgb = np.where(attribute <= 0.0031308, 12.92 * attribute, 1.055 * np.maximum(attribute, 0) ** (1 / 2.4) - 0.055)
+    assert np.abs(corner_colours - srgb.reshape(-1, 4)[corners, :3]).mean() < 0.05
 
     # a rerun replaces the mesh of the key pose, it does not add another object
     objects = len(bpy.data.objects)

@@ -1,11 +1,8 @@
 """Photos to key-pose meshes, against the ground truth of the clay figure rendered by Blender."""
 
-import os
-
-import bpy
+import bpy  # noqa: F401  (before pycolmap, as Blender has it)
 import igl
 import numpy as np
-import pytest
 
 from core.meshcheck import bounding_box_diagonal
 from core.metrics import compare_surfaces
@@ -30,7 +27,9 @@ def test_stereo_recovers_the_hollows_the_visual_hull_misses(clay_photos):
           f"stereo {100 * stereo.chamfer / diagonal:.3f} % F {stereo.f_score:.3f}")
     # measured: hull 0.20 %, F 0.91; stereo 0.15 %, F 0.97 (truth against itself: 0.15 %, F 0.96 at 100k samples)
     assert stereo.chamfer < 0.85 * hull.chamfer and stereo.f_score > hull.f_score + 0.03
-    assert result.registered == result.total == len(cameras) and result.reprojection_error == 0.0
+    # the given cameras are checked against the photos: SIFT points triangulate onto them within a pixel
+    assert result.registered == result.total == len(cameras) and result.reprojection_error < 1.0
+    assert not result.warnings
     assert result.vertex_colors.shape == result.vertices.shape
 
 
@@ -50,3 +49,41 @@ def test_free_capture_solves_cameras_from_the_photos(clay_photos):
     score = compare_surfaces(s * result.vertices @ R + t, result.faces, V, F, 0.003 * diagonal, samples=100_000)
     print(f"hull from solved cameras {100 * score.chamfer / diagonal:.3f} % F {score.f_score:.3f}")
     assert score.chamfer < 0.006 * diagonal
+
+
+def srgb(linear):
+    return np.where(linear <= 0.0031308, 12.92 * linear, 1.055 * np.maximum(linear, 0) ** (1 / 2.4) - 0.055)
+
+
+def test_a_baked_texture_keeps_the_paint_that_vertex_colours_blur(clay_photos):
+    from scipy.ndimage import map_coordinates
+
+    from core.cleanup import clean_mesh
+    from core.photos import read_photo
+    from core.procedural import clay_character
+    from core.reconstruct import vertex_colours
+    from core.texture import bake_texture
+
+    V, F, cameras, _, _ = clay_photos
+    truth_colours = clay_character()[2]
+    Vc, Fc, _ = clean_mesh(V, F, 5000)  # a key pose as the artist has it after Clean Up
+    images = [read_photo(c["path"]) for c in cameras]
+    texture = bake_texture(Vc, Fc, cameras, images)
+    per_vertex = vertex_colours(Vc, Fc, cameras, images)
+    rng = np.random.default_rng(0)
+    faces = rng.integers(0, len(Fc), 20000)
+    bary = rng.dirichlet((1, 1, 1), len(faces))
+    points = np.einsum("nk,nkd->nd", bary, Vc[Fc[faces]])
+    # the truth there: the rendered mesh's colours (linear, shown sRGB-encoded) at the closest point
+    _, closest_face, closest = igl.point_mesh_squared_distance(points, V, F)
+    weights = igl.barycentric_coordinates(closest, *(V[F[closest_face, k]] for k in range(3)))
+    truth = srgb(np.einsum("nk,nkd->nd", weights, truth_colours[F[closest_face]]))
+    uv = np.einsum("nk,nkd->nd", bary, texture.uv[faces])
+    size = texture.image.shape[0]
+    rows, cols = (1 - uv[:, 1]) * size - 0.5, uv[:, 0] * size - 0.5
+    from_texture = np.stack([map_coordinates(texture.image[..., c], [rows, cols], order=1) for c in range(3)], 1)
+    from_vertices = np.einsum("nk,nkd->nd", bary, per_vertex[Fc[faces]])
+    texture_error = np.abs(from_texture - truth).mean()
+    vertex_error = np.abs(from_vertices - truth).mean()
+    print(f"{size}x{size} texture: mean colour error {texture_error:.4f}; vertex colours {vertex_error:.4f}")
+    assert texture_error < 0.6 * vertex_error and texture_error < 0.03
