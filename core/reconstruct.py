@@ -237,16 +237,17 @@ class _Cancellable:
             raise EStopError("Reconstruction cancelled.") from error
 
 
-def _extract_features(database, folder, names, options, token, single_camera, focal_px=None, masks=None):
+def _extract_features(database, folder, names, options, token, single_camera, camera_params=None, masks=None):
     """SIFT features into ``database``: one SIMPLE_PINHOLE camera for all photos (to be solved),
-    or a PINHOLE camera per photo (given cameras replace them)."""
+    or a PINHOLE camera per photo (given cameras replace them); ``camera_params``: COLMAP's
+    starting values ("f,cx,cy"), ``masks``: where features may be found."""
     import pycolmap
 
     pycolmap.logging.minloglevel = 2  # warnings and errors only: the progress bar says what happens
     reader = pycolmap.ImageReaderOptions()
     reader.camera_model = "SIMPLE_PINHOLE" if single_camera else "PINHOLE"
-    if focal_px:
-        reader.camera_params = focal_px
+    if camera_params:
+        reader.camera_params = camera_params
     if masks is not None:
         reader.mask_path = os.path.join(os.path.dirname(database), "masks")
         for name, mask in zip(names, masks):
