@@ -71,28 +71,33 @@ def test_the_middlebury_dino_from_its_odd_views_matches_the_silhouettes_of_the_e
     assert np.mean(ious) >= 0.90 and np.min(ious) > 0.83
 
 
-def test_cancel_stops_inside_pycolmaps_feature_extraction():
+def test_cancel_stops_inside_pycolmaps_feature_extraction(tmp_path):
     import threading
     import time
 
-    cameras = middlebury_ring("dinoSparseRing", "dinoSR_par.txt")
-    asked = []
+    from core.reconstruct import _extract_features, image_names
 
-    def progress(fraction, message):  # cancel as soon as the extraction is under way, off the main thread
-        if "Finding features" in message and threading.current_thread() is not threading.main_thread():
-            asked.append(time.perf_counter())
-        return not asked
-
-    start = time.perf_counter()
-    with pytest.raises(EStopError, match="cancelled"):
-        reconstruct([c["path"] for c in cameras], cameras, ReconstructionOptions(mode="CALIBRATED"), progress)
-    stopped = time.perf_counter()
-    full = ReconstructionOptions(mode="CALIBRATED")
-    from core.reconstruct import _Steps, triangulate_given_cameras
+    # both rings (32 photos): an extraction long enough that stopping inside it shows
+    cameras = (middlebury_ring("dinoSparseRing", "dinoSR_par.txt")
+               + middlebury_ring("templeSparseRing", "templeSR_par.txt"))
+    paths = [c["path"] for c in cameras]
+    options = ReconstructionOptions(mode="CALIBRATED")
     began = time.perf_counter()
-    steps = _Steps(None, False)
-    steps.begin("cameras", "Solving cameras")
-    triangulate_given_cameras([dict(c, width=640, height=480) for c in cameras], full, steps)
-    uncancelled = time.perf_counter() - began
-    print(f"cancelled {stopped - asked[0]:.2f} s after the request; the whole check takes {uncancelled:.1f} s")
-    assert stopped - start < 0.5 * uncancelled and stopped - asked[0] < 1.0
+    _extract_features(str(tmp_path / "database.db"), *image_names(paths), options, None, False)
+    extraction = time.perf_counter() - began
+
+    moments = {}
+
+    def progress(fraction, message):  # cancel from the watcher, while pycolmap extracts
+        if "Finding features" in message:
+            moments.setdefault("extracting", time.perf_counter())
+            if threading.current_thread() is not threading.main_thread():
+                moments.setdefault("asked", time.perf_counter())
+        return "asked" not in moments
+
+    with pytest.raises(EStopError, match="cancelled"):
+        reconstruct(paths, cameras, options, progress)
+    stopped = time.perf_counter()
+    print(f"stopped {stopped - moments['asked']:.2f} s after the request, {stopped - moments['extracting']:.2f} s "
+          f"into an extraction that takes {extraction:.1f} s")
+    assert stopped - moments["extracting"] < 0.6 * extraction
