@@ -165,21 +165,25 @@ def new_mesh(name, V, F, colours=None):
 PHOTO_COLOURS = "EStop photo colours"
 
 
-def photo_colour_material():
-    """A material that shows the colour attribute from the photos (EEVEE, Cycles; Workbench
-    shows it with its Attribute colour)."""
-    material = bpy.data.materials.get(PHOTO_COLOURS)
-    if material is not None:
-        return material
-    material = bpy.data.materials.new(PHOTO_COLOURS)
+def _matte_material(name, colour_node):
+    """A matte clay material (made once, by ``name``) whose Base Color comes from a node of type
+    ``colour_node``; returns it and that node."""
+    material = bpy.data.materials.get(name) or bpy.data.materials.new(name)
     if not material.node_tree:  # 4.5 makes the node tree on request; 5.x always has one
         material.use_nodes = True
     nodes = material.node_tree.nodes
     bsdf = next(n for n in nodes if n.bl_idname == 'ShaderNodeBsdfPrincipled')
-    attribute = nodes.new('ShaderNodeVertexColor')
-    attribute.layer_name = PHOTO_COLOURS
-    material.node_tree.links.new(attribute.outputs['Color'], bsdf.inputs['Base Color'])
+    node = next((n for n in nodes if n.bl_idname == colour_node), None) or nodes.new(colour_node)
+    material.node_tree.links.new(node.outputs['Color'], bsdf.inputs['Base Color'])
     bsdf.inputs['Roughness'].default_value = 0.8  # clay is matte
+    return material, node
+
+
+def photo_colour_material():
+    """A material that shows the colour attribute from the photos (EEVEE, Cycles; Workbench
+    shows it with its Attribute colour)."""
+    material, attribute = _matte_material(PHOTO_COLOURS, 'ShaderNodeVertexColor')
+    attribute.layer_name = PHOTO_COLOURS
     return material
 
 
@@ -232,15 +236,8 @@ def write_photo_texture(obj, image_rgb, uv):
     rgba = np.concatenate([image_rgb, np.ones((h, w, 1), dtype=np.float32)], axis=2)[::-1]  # Blender's rows go up
     image.pixels.foreach_set(np.ascontiguousarray(rgba, dtype=np.float32).ravel())
     image.pack()
-    material = bpy.data.materials.get(name) or bpy.data.materials.new(name)
-    if not material.node_tree:
-        material.use_nodes = True
-    nodes = material.node_tree.nodes
-    bsdf = next(n for n in nodes if n.bl_idname == 'ShaderNodeBsdfPrincipled')
-    texture = next((n for n in nodes if n.bl_idname == 'ShaderNodeTexImage'), None) or nodes.new('ShaderNodeTexImage')
+    material, texture = _matte_material(name, 'ShaderNodeTexImage')
     texture.image = image
-    material.node_tree.links.new(texture.outputs['Color'], bsdf.inputs['Base Color'])
-    bsdf.inputs['Roughness'].default_value = 0.8
     if mesh.materials:
         mesh.materials[0] = material
     else:
