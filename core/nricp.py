@@ -6,16 +6,20 @@ points and landmarks, under a regularisation that is lowered step by step.
 
 Beyond the paper, whose stated failure is a limb that rotates a lot (affine
 transforms per vertex cannot follow large rotations):
-- the source is first warped as-rigidly-as-possible with the landmarks as
-  handles, so large rotations are taken before any closest point is trusted;
-- the regulariser is ARAP (rotations are free, only stretch costs);
-- closest points are taken both ways, source to target and target to source,
-  so parts cannot slide off and leave some of the target uncovered;
-- the stiffness starts high enough that whole parts move nearly rigidly onto
-  the target's shape before the fit turns local;
-- coarse to fine: the whole schedule runs on a decimated copy (many cheap
-  iterations), the full mesh follows it as-rigidly-as-possible, and only the
-  low stiffnesses are repeated at full resolution.
+- the deformation lives in a skinning subspace: a few dozen affine handles,
+  blended over the surface by biharmonic weights (x = sum_k w_k(p) A_k [p; 1]).
+  Affine handles take the stretch near bending joints, which a rigid prior
+  fights, while the few degrees of freedom keep vertices from sliding along the
+  target, which per-vertex transforms and closest points leave undetermined;
+- the regulariser is ARAP with one rotation per vertex, evaluated in the
+  subspace (Jacobson et al. 2012, "Fast automatic skinning transformations"),
+  so every iteration solves a small dense system, not a mesh-sized one;
+- before any closest point is trusted the landmarks alone pull the subspace as
+  rigidly as possible, so large rotations are taken first;
+- closest points go both ways, source to target and target to source, so parts
+  cannot slide off and leave some of the target uncovered; both are
+  point-to-plane against the nearest vertex's normal, on a fixed number of
+  samples, so the cost hardly grows with the mesh.
 A final projection puts every vertex on the target surface.
 """
 
@@ -25,31 +29,37 @@ from dataclasses import dataclass, field
 import igl
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import splu
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 from .errors import EStopError
 from .meshcheck import as_faces, as_vertices, bounding_box_diagonal
 from .metrics import surface_area, vertex_areas
-from .ordering import nested_dissection_order
+
+# Each data term weighs the whole surface as this much (per vertex: its share of the area).
+# Both energies are then squared lengths, so the balance with the stiffness holds at any
+# scale and resolution.
+SURFACE_WEIGHT = 1e4
 
 
 @dataclass
 class NricpOptions:
     """Settings of ``register_nricp``; the defaults suit scans of one character in two poses."""
 
-    stiffness: tuple = (50.0, 20.0, 8.0, 4.0, 2.0, 1.0, 0.5, 0.25)  # ARAP weight per step (data term = 1)
-    iterations: int = 6  # correspondence updates (each one local/global ARAP step) per stiffness, at most
-    tolerance: float = 2e-4  # a step ends when no vertex moves more than this (x target diagonal)
-    landmark_weight: float = 10.0  # per landmark, relative to one vertex's data term
-    landmark_until: float = 1.0  # landmarks are dropped below this stiffness
+    stiffness: tuple = (75.0, 30.0, 12.0, 6.0, 3.0, 1.5, 0.75, 0.375)  # ARAP weight per step
+    iterations: int = 5  # correspondence updates (each one local/global ARAP step) per stiffness, at most
+    tolerance: float = 2e-4  # a step ends when no sample moves more than this (x target diagonal)
+    handles: int = 24  # affine handles of the skinning subspace; more follow detail, fewer slide less
+    samples: int = 1000  # correspondences per iteration, each way
+    rotation_groups: int = 3000  # ARAP rotations: one per vertex up to this many vertices, else per group of them
+    landmark_weight: float = 15.0  # per landmark, in the data term's units
+    landmark_until: float = 1.5  # landmarks are dropped below this stiffness
+    prewarp_iterations: int = 10  # landmark-only steps before the first closest point
+    prewarp_stiffness: float = 0.75
     symmetric_weight: float = 1.0  # target-to-source term; 0 turns it off
     max_normal_angle: float = 90.0  # degrees; correspondences whose normals differ more are ignored
     outlier_distance: float = 0.1  # correspondences farther than this (x target diagonal) are ignored
-    coarse_faces: int = 3000  # fit a decimated copy first (0: off); the full mesh then follows it
-    fine_from: float = 2.0  # stiffnesses up to this are repeated on the full mesh
-    fine_iterations: int = 3
-    handoff_iterations: int = 20  # ARAP iterations carrying the coarse fit over to the full mesh
-    prewarp: bool = True
+    relaxation: float = 1.9  # over-relaxed global steps: ICP creeps along the surface, this speeds it up
     project: bool = True
 
 
@@ -57,7 +67,7 @@ class NricpOptions:
 class StiffnessStep:
     stiffness: float
     iterations: int
-    mean_distance: float  # mean distance of the source vertices to the target surface after the step
+    mean_distance: float  # mean distance of the sampled source vertices to the target's tangent planes
     seconds: float
 
 
@@ -101,89 +111,188 @@ def register_nricp(source_vertices, source_faces, target_vertices, target_faces,
     if diagonal == 0 or bounding_box_diagonal(Vs) == 0:
         raise EStopError("A mesh has no extent (all its vertices coincide): pick real key-pose meshes.")
     target = _Target(Vt, Ft)
-    warnings = _mesh_warnings(Fs, Ft, pairs)
+    warnings = _mesh_warnings(Fs, target, pairs)
 
     scale, R, t = _similarity(Vs, Fs, target, pairs, diagonal)
-    X = scale * Vs @ R.T + t
-    reference = X
-    regulariser = _ArapRegulariser(X, Fs)
-    active = pairs[regulariser.referenced[pairs[:, 0]]]
-    if opts.prewarp and len(active):
-        X = _arap_warp(X, Fs, active[:, 0], Vt[active[:, 1]], regulariser.referenced)
+    P = scale * Vs @ R.T + t
+    X = P.copy()  # loose vertices (in no face) stay where the similarity puts them
+    inner = np.unique(Fs)
+    index = np.full(len(P), -1)
+    index[inner] = np.arange(len(inner))
+    active = pairs[index[pairs[:, 0]] >= 0]
+    space = _SkinningSpace(P[inner], index[Fs], opts)
+    landmarks_inner = np.stack([index[active[:, 0]], active[:, 1]], axis=1)
+    fitted, history = _fit(space, target, landmarks_inner, opts, diagonal, progress or (lambda f, m: True))
+    X[inner] = fitted
 
-    report = progress or (lambda fraction, message: True)
-    history = []
-    coarse = _coarse_mesh(X, Fs, opts.coarse_faces)
-    if coarse is not None:
-        keep, faces = coarse
-        position = np.full(len(X), -1)
-        position[keep] = np.arange(len(keep))
-        nearest = keep[np.argmin(((X[active[:, 0], None, :] - X[keep][None]) ** 2).sum(axis=2), axis=1)] \
-            if len(active) else np.zeros(0, dtype=np.int64)
-        coarse_pairs = np.stack([position[nearest], active[:, 1]], axis=1) if len(active) else active
-        stride = max(1, len(Vt) // (2 * len(keep)))
-        Y = _fit(X[keep], faces, _ArapRegulariser(reference[keep], faces), target, coarse_pairs, opts.stiffness,
-                 opts.iterations, opts, diagonal, lambda f, m: report(0.7 * f, m), history, stride)
-        # Carry the coarse fit over: the full mesh follows it as-rigidly-as-possible.
-        handles = np.concatenate([keep, active[:, 0]])
-        goals = np.concatenate([Y, Vt[active[:, 1]]])
-        X = _arap_warp(X, Fs, handles, goals, regulariser.referenced, iterations=opts.handoff_iterations)
-        fine = tuple(k for k in opts.stiffness if k <= opts.fine_from)
-        X = _fit(X, Fs, regulariser, target, active, fine, opts.fine_iterations, opts, diagonal,
-                 lambda f, m: report(0.7 + 0.3 * f, m), history, 1)
-    else:
-        X = _fit(X, Fs, regulariser, target, active, opts.stiffness, opts.iterations, opts, diagonal, report,
-                 history, 1)
-
+    d2, _, closest = target.tree.squared_distance(Vt, Ft, X)
     if opts.project:
-        X = np.where(regulariser.referenced[:, None], target.tree.squared_distance(Vt, Ft, X)[2], X)
-    distances = np.sqrt(target.tree.squared_distance(Vt, Ft, X)[0])
+        X[inner] = closest[inner]
+        d2[inner] = 0.0  # now on the target surface
+    distances = np.sqrt(d2)
     target_distances = np.sqrt(igl.point_mesh_squared_distance(Vt, X, Fs)[0])
     return NricpResult(X, distances, target_distances, history, (scale, R, t), warnings)
 
 
-def _fit(X, F, regulariser, target, active, stiffnesses, iterations, opts, diagonal, report, history, stride):
-    """The non-rigid ICP proper: for each stiffness, alternate correspondences and ARAP steps."""
+class _SkinningSpace:
+    """x = M theta: biharmonic-weighted affine handles, with ARAP energy terms reduced to it.
+
+    ``theta`` is (4K, 3): the K handles' 3x4 affine maps stacked by rows (x, y, z part of
+    the linear map, then the translation), so identity handles give the rest shape back.
+    """
+
+    def __init__(self, P, F, opts):
+        n = len(P)
+        self.P, self.F, self.n = P, F, n
+        L = igl.cotmatrix(P, F).tocoo()
+        off = L.row != L.col
+        i, j = L.row[off], L.col[off]
+        # Clamped cotangent weights: obtuse or degenerate triangles would give negative or infinite ones.
+        w = np.nan_to_num(L.data[off], nan=0.0, posinf=0.0, neginf=0.0)
+        w = np.maximum(w, 1e-3 * max(np.abs(w).mean(), 1e-12))
+        W = sp.csr_matrix((w, (i, j)), shape=(n, n))
+        laplacian = (sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W).tocsr()
+        area = vertex_areas(P, F)
+        self.area = area / area.sum() if area.sum() > 0 else np.full(n, 1.0 / n)
+
+        handles = _handles(P, laplacian, opts.handles)
+        weights = _biharmonic_weights(laplacian, self.area, handles)
+        self.M = np.concatenate([weights * P[:, [0]], weights * P[:, [1]], weights * P[:, [2]], weights], axis=1)
+        k = len(handles)
+        self.identity = np.zeros((4 * k, 3))
+        for axis in range(3):
+            self.identity[axis * k:(axis + 1) * k, axis] = 1.0
+        # The ARAP energy sum_ij w_ij |(x_i - x_j) - R_g(i) (p_i - p_j)|^2 is
+        # theta' (M' 2L M) theta - 2 theta' G R + const, with the rotations R stacked by rows,
+        # and each group's covariance is linear in theta too: S = theta' G. Both are precomputed.
+        self.quadratic = self.M.T @ (2.0 * (laplacian @ self.M))
+        group = _rotation_groups(P, opts.rotation_groups)
+        self.groups = int(group.max()) + 1
+        # Row b * groups + g of G': sum over the edges (i, j) leaving group g of w_ij e_ij[b] (M_i - M_j).
+        edges = P[i] - P[j]
+        rows = (np.arange(3)[:, None] * self.groups + group[i][None, :]).ravel()
+        weighted = (w[None, :] * edges.T).ravel()
+        stack = sp.csr_matrix((np.r_[weighted, -weighted], (np.r_[rows, rows], np.r_[np.tile(i, 3), np.tile(j, 3)])),
+                              shape=(3 * self.groups, n))
+        self.G = np.ascontiguousarray((stack @ self.M).T, dtype=np.float32)  # read twice per iteration
+
+    def rotation_term(self, theta):
+        """The local step: the best rotations for theta, as the linear term they give."""
+        # S[a, b, g] = sum over group g's edges of w (x_i - x_j)_a e_b
+        S = (theta.T.astype(np.float32) @ self.G).reshape(3, 3, self.groups)
+        # igl takes the covariances interleaved by rows (row a * groups + g holds S[a, :, g]) and returns
+        # the rotations' transposes side by side: R[a, b] of group g at [b, 3 g + a], which reshaped
+        # is row b * groups + g, column a, as G needs.
+        R = igl.fit_rotations(S.transpose(0, 2, 1).reshape(-1, 3), True)
+        return (self.G @ R.reshape(-1, 3).astype(np.float32)).astype(np.float64)
+
+
+def _handles(P, laplacian, count):
+    """Farthest-point handles, starting with one on every connected piece (so every weight is determined)."""
+    _, piece = connected_components(laplacian, directed=False)
+    chosen = list(np.unique(piece, return_index=True)[1])
+    distance = np.min([np.linalg.norm(P - P[c], axis=1) for c in chosen], axis=0)
+    while len(chosen) < count and distance.max() > 0:
+        chosen.append(int(np.argmax(distance)))
+        distance = np.minimum(distance, np.linalg.norm(P - P[chosen[-1]], axis=1))
+    return np.array(chosen)
+
+
+def _biharmonic_weights(laplacian, area, handles):
+    """Biharmonic interpolation of the identity at the handles: smooth weights that sum to 1."""
+    n, k = laplacian.shape[0], len(handles)
+    mass = np.maximum(area, 1e-8 * area.max())
+    Q = (laplacian.T @ sp.diags(1.0 / mass) @ laplacian).tocsc()
+    return igl.min_quad_with_fixed(Q, np.zeros((n, k)), handles.astype(np.int64), np.eye(k),
+                                   sp.csc_matrix((0, n)), np.zeros((0, k)), True)
+
+
+def _rotation_groups(P, count):
+    """One group per vertex on meshes up to ``count`` vertices, else voxel cells of about that number."""
+    if len(P) <= count:
+        return np.arange(len(P))
+    extent = P.max(axis=0) - P.min(axis=0)
+    cell = (np.prod(np.maximum(extent, 1e-12)) / count) ** (1 / 3)
+    for _ in range(20):  # surfaces fill few of a box's cells: shrink until there are enough
+        _, group = np.unique(np.floor((P - P.min(axis=0)) / cell).astype(np.int64), axis=0, return_inverse=True)
+        if group.max() + 1 >= 0.5 * count:
+            break
+        cell *= 0.7
+    return group.ravel()
+
+
+def _fit(space, target, landmarks, opts, diagonal, report):
+    """The non-rigid ICP proper, in the skinning subspace: for each stiffness, alternate
+    correspondences with the local (rotations) and global (handles) ARAP steps."""
+    M, n = space.M, space.n
     Vt = target.V
-    mass = regulariser.mass
-    for step, stiffness in enumerate(stiffnesses):
-        if report(step / (len(stiffnesses) + 1), f"Registering: stiffness {stiffness:g}") is False:
+    samples = np.arange(0, n, max(1, n // opts.samples))
+    Ms = M[samples]
+    sample_weight = SURFACE_WEIGHT * space.area[samples] * (n / len(samples))
+    t_samples = np.arange(0, len(Vt), max(1, len(Vt) // opts.samples))
+    target_weight = (SURFACE_WEIGHT * opts.symmetric_weight * target.area[t_samples]
+                     * (len(Vt) / len(t_samples)))
+    cos_limit = np.cos(np.radians(opts.max_normal_angle))
+    too_far = (opts.outlier_distance * diagonal) ** 2
+    Ml = M[landmarks[:, 0]]
+    landmark_goal = Vt[landmarks[:, 1]]
+    theta = space.identity.copy()
+
+    def landmark_terms(H, g):
+        H += opts.landmark_weight * Ml.T @ Ml
+        g += opts.landmark_weight * Ml.T @ landmark_goal
+
+    def solve(H, g, theta):
+        # A small pull towards the current handles keeps the system definite when little data is left.
+        ridge = 1e-9 * np.trace(H) / len(H) + 1e-12
+        return np.linalg.solve(H + ridge * np.eye(len(H)), g + ridge * theta)
+
+    if len(landmarks):
+        for _ in range(opts.prewarp_iterations):
+            H = opts.prewarp_stiffness * space.quadratic
+            g = opts.prewarp_stiffness * space.rotation_term(theta)
+            landmark_terms(H, g)
+            theta = solve(H, g, theta)
+
+    history = []
+    for step, stiffness in enumerate(opts.stiffness):
+        if report(step / (len(opts.stiffness) + 1), f"Registering: stiffness {stiffness:g}") is False:
             raise EStopError("Registration cancelled.")
         start = time.perf_counter()
-        with_landmarks = len(active) and stiffness >= opts.landmark_until
-        for iteration in range(1, iterations + 1):
-            # Correspondences, rotations (local step), then the positions (global step).
-            w, closest = target.forward(X, F, opts, diagonal)
-            system = regulariser.system(stiffness) + sp.diags(w * mass)
-            data_rhs = (w * mass)[:, None] * closest
+        for iteration in range(1, opts.iterations + 1):
+            X = M @ theta
+            normals = igl.per_vertex_normals(X, space.F)
+            H = stiffness * space.quadratic
+            g = stiffness * space.rotation_term(theta)
+            # Source samples to the target's tangent plane at the nearest target vertex.
+            Xs = X[samples]
+            d, v = target.kdtree.query(Xs)
+            n_t = target.vertex_normals[v]
+            offset = np.einsum("ij,ij->i", n_t, Xs - Vt[v])
+            ok = (np.einsum("ij,ij->i", normals[samples], n_t) > cos_limit) & (d ** 2 < too_far) & ~target.boundary[v]
+            w = ok * sample_weight
+            H += (Ms * w[:, None]).T @ Ms
+            g += (Ms * w[:, None]).T @ (Xs - n_t * offset[:, None])
+            mean_distance = float(np.abs(offset[ok]).mean()) if ok.any() else float("nan")
+            # Target samples to the source's tangent plane at the nearest source vertex.
             if opts.symmetric_weight > 0:
-                B, wt, points = target.backward(X, F, opts, diagonal, stride)
-                BtW = B.T @ sp.diags(wt * opts.symmetric_weight)
-                system = system + BtW @ B
-                data_rhs += BtW @ points
-            if with_landmarks:
-                weight = np.bincount(active[:, 0], minlength=len(X)) * opts.landmark_weight * mass.mean()
-                system = system + sp.diags(weight)
-                np.add.at(data_rhs, active[:, 0], opts.landmark_weight * mass.mean() * Vt[active[:, 1]])
-            X_new = regulariser.factor(system)(data_rhs + regulariser.rhs(X, stiffness))
-            moved = np.abs(X_new - X).max()
-            X = X_new
+                P = Vt[t_samples]
+                d, v = cKDTree(X, balanced_tree=False, compact_nodes=False).query(P)
+                n_s = normals[v]
+                back = np.einsum("ij,ij->i", n_s, X[v] - P)
+                ok = (np.einsum("ij,ij->i", n_s, target.vertex_normals[t_samples]) > cos_limit) & (d ** 2 < too_far)
+                w = ok * target_weight
+                H += (M[v] * w[:, None]).T @ M[v]
+                g += (M[v] * w[:, None]).T @ (X[v] - n_s * back[:, None])
+            if len(landmarks) and stiffness >= opts.landmark_until:
+                landmark_terms(H, g)
+            theta_new = solve(H, g, theta)
+            moved = np.abs(Ms @ (theta_new - theta)).max()
+            theta = theta + opts.relaxation * (theta_new - theta)
             if moved < opts.tolerance * diagonal:
                 break
-        distance = np.sqrt(target.tree.squared_distance(Vt, target.F, X)[0])
-        history.append(StiffnessStep(stiffness, iteration, float(distance.mean()), time.perf_counter() - start))
-    return X
-
-
-def _coarse_mesh(X, F, faces):
-    """A decimated copy whose vertices are source vertices: (their indices, its faces), or None."""
-    if not faces or len(F) < 2 * faces:
-        return None
-    try:
-        _, G, _, birth = igl.decimate(X, F.astype(np.int32), faces)
-    except (RuntimeError, ValueError):  # libigl needs a manifold mesh
-        return None
-    return birth.astype(np.int64), G.astype(np.int64)
+        history.append(StiffnessStep(stiffness, iteration, mean_distance, time.perf_counter() - start))
+    return M @ theta, history
 
 
 def _landmark_pairs(landmarks, n_source, n_target):
@@ -198,12 +307,12 @@ def _landmark_pairs(landmarks, n_source, n_target):
     return pairs
 
 
-def _mesh_warnings(Fs, Ft, pairs):
+def _mesh_warnings(Fs, target, pairs):
     warnings = []
-    boundary = len(igl.boundary_facets(Ft)[0])
+    boundary = target.boundary_edges
     if boundary:
         warnings.append(f"The target has holes ({boundary:,} boundary edges): nothing is pulled into them.")
-    if not igl.is_edge_manifold(Ft)[0]:
+    if not igl.is_edge_manifold(target.F)[0]:
         warnings.append("The target has non-manifold edges: clean it for a better fit.")
     loose = np.setdiff1d(pairs[:, 0], Fs.ravel())
     if len(loose):
@@ -212,41 +321,20 @@ def _mesh_warnings(Fs, Ft, pairs):
 
 
 class _Target:
-    """The fixed target surface: its search tree, normals and areas, built once."""
+    """The fixed target surface: its search trees, normals and areas, built once."""
 
     def __init__(self, V, F):
         self.V, self.F = V, F
         self.tree = igl.AABB()
         self.tree.init(V, F)
-        self.face_normals = igl.per_face_normals(V, F, np.array([0.0, 0.0, 1.0]))
-        self.vertex_normals = igl.per_vertex_normals(V, F)
-        self.mass = vertex_areas(V, F)
-        boundary = np.zeros(len(V), dtype=bool)
-        edges = igl.boundary_facets(F)[0]
-        boundary[edges.ravel()] = True
-        self.boundary_face = boundary[F].sum(axis=1) >= 2  # a face with a boundary edge (or two)
-
-    def forward(self, X, F, opts, diagonal):
-        """Weights (0 or 1) and closest target points for every source vertex."""
-        d2, face, closest = self.tree.squared_distance(self.V, self.F, X)
-        normals = igl.per_vertex_normals(X, F)
-        ok = np.einsum("ij,ij->i", normals, self.face_normals[face]) > np.cos(np.radians(opts.max_normal_angle))
-        ok &= d2 < (opts.outlier_distance * diagonal) ** 2
-        ok &= ~self.boundary_face[face]
-        return ok.astype(np.float64), closest
-
-    def backward(self, X, F, opts, diagonal, stride=1):
-        """Target vertices' (every ``stride``-th) closest points on the source, as barycentric rows, area-weighted."""
-        P = self.V[::stride]
-        d2, face, closest = igl.point_mesh_squared_distance(P, X, F)
-        corners = F[face]
-        bary = igl.barycentric_coordinates(closest, X[corners[:, 0]], X[corners[:, 1]], X[corners[:, 2]])
-        normals = igl.per_face_normals(X, F, np.array([0.0, 0.0, 1.0]))[face]
-        ok = np.einsum("ij,ij->i", normals, self.vertex_normals[::stride]) > np.cos(np.radians(opts.max_normal_angle))
-        ok &= d2 < (opts.outlier_distance * diagonal) ** 2
-        rows = np.repeat(np.arange(len(P)), 3)
-        B = sp.csr_matrix((bary.ravel(), (rows, corners.ravel())), shape=(len(P), len(X)))
-        return B, stride * ok * self.mass[::stride] / self.mass.mean(), P
+        self.kdtree = cKDTree(V)
+        self.vertex_normals = np.nan_to_num(igl.per_vertex_normals(V, F))
+        area = vertex_areas(V, F)
+        self.area = area / area.sum() if area.sum() > 0 else np.full(len(V), 1.0 / len(V))
+        rims = igl.boundary_facets(F)[0]
+        self.boundary_edges = len(rims)
+        self.boundary = np.zeros(len(V), dtype=bool)  # nothing is pulled onto the rim of a hole
+        self.boundary[rims.ravel()] = True
 
 
 def _similarity(Vs, Fs, target, pairs, diagonal):
@@ -293,78 +381,6 @@ def _rigid_icp(V, R, t, target, iterations=20):
         _, Rt, t = igl.procrustes(V, closest, False, False)
         R = Rt.T
     return R, t
-
-
-def _arap_warp(X, F, handles, positions, referenced, iterations=20):
-    """As-rigid-as-possible deformation of (X, F) moving vertices ``handles`` to ``positions``.
-
-    Loose vertices (in no face) stay where they are; libigl's ARAP needs every vertex in a face.
-    """
-    index = np.full(len(X), -1)
-    index[referenced] = np.arange(referenced.sum())
-    handles, first = np.unique(index[handles], return_index=True)
-    data = igl.ARAPData()
-    data.max_iter = iterations
-    inner = X[referenced]
-    igl.arap_precomputation(inner, index[F], 3, handles.astype(np.int32), data)
-    warped = X.copy()
-    warped[referenced] = igl.arap_solve(positions[first], data, inner.copy())
-    return warped
-
-
-class _ArapRegulariser:
-    """stiffness * sum_ij w_ij |(x_i - x_j) - R_i (p_i - p_j)|^2 over the reference shape p's edges."""
-
-    def __init__(self, P, F):
-        n = len(P)
-        L = igl.cotmatrix(P, F).tocoo()
-        off = L.row != L.col
-        i, j = L.row[off], L.col[off]
-        # Clamped cotangent weights: obtuse triangles would give negative ones.
-        w = np.maximum(L.data[off], 1e-3 * np.abs(L.data[off]).mean())
-        self.i, self.j, self.w, self.n = i, j, w, n
-        W = sp.csr_matrix((w, (i, j)), shape=(n, n))
-        self.laplacian = (sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W).tocsr()
-        self.edge_vectors = P[i] - P[j]
-        self.referenced = np.zeros(n, dtype=bool)
-        self.referenced[F.ravel()] = True
-        mass = vertex_areas(P, F)
-        self.mass = mass / mass[self.referenced].mean()
-        # Loose vertices have no neighbours: hold them where they are, weakly.
-        self.anchor = np.where(self.referenced, 0.0, 1.0)
-        self.P = P
-        self.order = nested_dissection_order(P, np.stack([i, j], axis=1))
-
-    def system(self, stiffness):
-        # Each undirected edge appears twice, (i, j) and (j, i): hence the factor 2.
-        return 2.0 * stiffness * self.laplacian + sp.diags(self.anchor)
-
-    def rhs(self, X, stiffness):
-        """The regulariser's right-hand side at the rotations that best fit X (the local step)."""
-        d = X[self.i] - X[self.j]
-        outer = (self.w[:, None, None] * d[:, :, None] * self.edge_vectors[:, None, :]).reshape(-1, 9)
-        M = np.stack([np.bincount(self.i, weights=outer[:, k], minlength=self.n) for k in range(9)], axis=1)
-        # Closest rotations to M = sum w d e^T (so that R e approximates d). igl takes
-        # the matrices interleaved by rows and returns their transposes side by side.
-        M = M.reshape(-1, 3, 3)
-        R = igl.fit_rotations(M.transpose(1, 0, 2).reshape(-1, 3)).reshape(3, self.n, 3).transpose(1, 2, 0)
-        Re = np.einsum("kab,kb->ka", R[self.i], self.edge_vectors) * self.w[:, None]
-        rhs = np.stack([np.bincount(self.i, weights=Re[:, c], minlength=self.n)
-                        - np.bincount(self.j, weights=Re[:, c], minlength=self.n) for c in range(3)], axis=1)
-        return stiffness * rhs + self.anchor[:, None] * self.P
-
-    def factor(self, system):
-        """SuperLU on the nested-dissection order (SPD: diagonal pivots); returns the solve."""
-        o = self.order
-        lu = splu(system.tocsr()[o][:, o].tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.0,
-                  options={"SymmetricMode": True})
-
-        def solve(rhs):
-            X = np.empty_like(rhs)
-            X[o] = lu.solve(np.asfortranarray(rhs[o]))
-            return X
-
-        return solve
 
 
 def pick_vertex(ray_origin, ray_direction, vertices, faces):

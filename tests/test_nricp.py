@@ -13,23 +13,22 @@ def folder():
     return require_shared("cheburashka")
 
 
-@pytest.mark.parametrize("pose, bound", [("poses-2_cheburashka-05", 0.008), ("poses-2_cheburashka-01", 0.025)])
+@pytest.mark.parametrize("pose, bound", [("poses-2_cheburashka-05", 0.006), ("poses-2_cheburashka-01", 0.018)])
 def test_registration_onto_a_remeshed_pose_finds_the_true_correspondence(folder, pose, bound):
     """Ground truth: vertex i of the registered source against vertex i of the true pose.
 
-    Measured: 0.58 % and 2.19 % of the rest pose's diagonal (the second pose turns
-    the head, where the 12 landmarks leave the twist to the regulariser). Lying on the surface
-    is not enough: the mean distance is ~0 while the correspondence error is not.
+    Measured: 0.44 % and 1.43 % of the rest pose's diagonal (the second pose turns
+    the head by 52 degrees and stretches the neck; the previous per-vertex ARAP fit gave
+    0.58 % and 2.19 %). Lying on the surface is not enough: the mean distance is ~0 while
+    the correspondence error is not.
     """
     Vs, Fs, Vt, Ft, landmarks, truth = registration_case(folder, pose)
     result = register_nricp(Vs, Fs, Vt, Ft, landmarks)
     assert ground_truth_rmse(result.vertices, truth, Vs) <= bound
     assert np.isfinite(result.vertices).all()
     assert result.distances.max() < 1e-9  # projected onto the scan
-    # coarse-to-fine: the whole schedule on a decimated copy, then the low stiffnesses on the full mesh
-    options = NricpOptions()
-    assert [step.stiffness for step in result.history] == \
-        list(options.stiffness) + [k for k in options.stiffness if k <= options.fine_from]
+    assert [step.stiffness for step in result.history] == list(NricpOptions().stiffness)
+    assert result.history[-1].mean_distance < 0.002 * np.linalg.norm(np.ptp(Vt, axis=0))
     # far better than the landmark-driven similarity alone
     scale, R, t = result.similarity
     assert ground_truth_rmse(scale * Vs @ R.T + t, truth, Vs) > 2 * ground_truth_rmse(result.vertices, truth, Vs)
@@ -91,3 +90,32 @@ def test_progress_reports_and_cancels():
     assert len(seen) >= len(NricpOptions().stiffness) and seen == sorted(seen) and seen[-1] < 1
     with pytest.raises(EStopError, match="cancelled"):
         register_nricp(V0, F, V1, F, landmarks, progress=lambda f, m: f < 0.3)
+
+
+@pytest.mark.parametrize("case", ["one triangle", "degenerate faces", "duplicate vertices", "two pieces"])
+def test_odd_meshes_register_without_nan(case):
+    """Odd input the artist may bring: the result is finite and lies on the target."""
+    V0, V1, F = tentacle_character(50.0, rings=16, segments=8)
+    landmarks = [(i, i) for i in (0, 40, 90, len(V0) - 1)]
+    Ft = F
+    if case == "one triangle":
+        V0, V1, F = V0[:3], V1[:3] + [0.1, 0.0, 0.0], np.array([[0, 1, 2]])
+        Ft = F
+        landmarks = [(0, 0), (1, 1), (2, 2)]
+    elif case == "degenerate faces":
+        F = np.vstack([F, [[0, 0, 1], [5, 6, 5], [3, 3, 3]]])  # index-degenerate triangles
+    elif case == "duplicate vertices":
+        # a seam: the first ring's faces refer to copies of their vertices
+        copies = np.unique(F[:8])
+        index = np.arange(len(V0))
+        index[copies] = len(V0) + np.arange(len(copies))
+        V0, F = np.vstack([V0, V0[copies]]), np.vstack([index[F[:8]], F[8:]])
+    elif case == "two pieces":
+        V0 = np.vstack([V0, V0 + [3.0, 0.0, 0.0]])
+        F = np.vstack([F, F + len(V1)])
+        V1, Ft = np.vstack([V1, V1 + [3.0, 0.0, 0.0]]), F
+        landmarks += [(i + len(V1) // 2, i + len(V1) // 2) for i in (0, 90)]
+    result = register_nricp(V0, F, V1, Ft, landmarks)
+    assert np.isfinite(result.vertices).all() and np.isfinite(result.distances).all()
+    in_faces = np.unique(F)  # loose vertices stay where the similarity puts them
+    assert result.distances[in_faces].max() < 1e-6 * np.linalg.norm(np.ptp(V1, axis=0))
