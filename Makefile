@@ -54,6 +54,7 @@ bench-recon: $(VENV52)/.installed
 bench-nricp: $(VENV52)/.installed
 	$(VENV52)/bin/pip install --quiet -r requirements/bench.txt
 	$(VENV52)/bin/python scripts/bench_nricp.py
+	$(VENV52)/bin/python scripts/bench_nricp.py --memory
 
 clean:
 	rm -rf dist out wheels

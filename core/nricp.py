@@ -59,6 +59,7 @@ class NricpOptions:
     symmetric_weight: float = 1.0  # target-to-source term; 0 turns it off
     max_normal_angle: float = 90.0  # degrees; correspondences whose normals differ more are ignored
     outlier_distance: float = 0.1  # correspondences farther than this (x target diagonal) are ignored
+    refresh_every: int = 3  # source normals and nearest source vertices change slowly: updated this often
     relaxation: float = 1.9  # over-relaxed global steps: ICP creeps along the surface, this speeds it up
     project: bool = True
 
@@ -214,7 +215,9 @@ def _rotation_groups(P, count):
     extent = P.max(axis=0) - P.min(axis=0)
     cell = (np.prod(np.maximum(extent, 1e-12)) / count) ** (1 / 3)
     for _ in range(20):  # surfaces fill few of a box's cells: shrink until there are enough
-        _, group = np.unique(np.floor((P - P.min(axis=0)) / cell).astype(np.int64), axis=0, return_inverse=True)
+        cells = np.floor((P - P.min(axis=0)) / cell).astype(np.int64)
+        key = (cells[:, 0] * (cells[:, 1].max() + 1) + cells[:, 1]) * (cells[:, 2].max() + 1) + cells[:, 2]
+        _, group = np.unique(key, return_inverse=True)
         if group.max() + 1 >= 0.5 * count:
             break
         cell *= 0.7
@@ -232,6 +235,7 @@ def _fit(space, target, landmarks, opts, diagonal, report):
     t_samples = np.arange(0, len(Vt), max(1, len(Vt) // opts.samples))
     target_weight = (SURFACE_WEIGHT * opts.symmetric_weight * target.area[t_samples]
                      * (len(Vt) / len(t_samples)))
+    target_points = Vt[t_samples]
     cos_limit = np.cos(np.radians(opts.max_normal_angle))
     too_far = (opts.outlier_distance * diagonal) ** 2
     Ml = M[landmarks[:, 0]]
@@ -261,7 +265,8 @@ def _fit(space, target, landmarks, opts, diagonal, report):
         start = time.perf_counter()
         for iteration in range(1, opts.iterations + 1):
             X = M @ theta
-            normals = igl.per_vertex_normals(X, space.F)
+            if (iteration - 1) % opts.refresh_every == 0:
+                normals = igl.per_vertex_normals(X, space.F)
             H = stiffness * space.quadratic
             g = stiffness * space.rotation_term(theta)
             # Source samples to the target's tangent plane at the nearest target vertex.
@@ -276,14 +281,15 @@ def _fit(space, target, landmarks, opts, diagonal, report):
             mean_distance = float(np.abs(offset[ok]).mean()) if ok.any() else float("nan")
             # Target samples to the source's tangent plane at the nearest source vertex.
             if opts.symmetric_weight > 0:
-                P = Vt[t_samples]
-                d, v = cKDTree(X, balanced_tree=False, compact_nodes=False).query(P)
-                n_s = normals[v]
-                back = np.einsum("ij,ij->i", n_s, X[v] - P)
-                ok = (np.einsum("ij,ij->i", n_s, target.vertex_normals[t_samples]) > cos_limit) & (d ** 2 < too_far)
+                if (iteration - 1) % opts.refresh_every == 0:
+                    nearest = cKDTree(X, balanced_tree=False, compact_nodes=False).query(target_points)[1]
+                Xn, n_s, Mn = X[nearest], normals[nearest], M[nearest]
+                back = np.einsum("ij,ij->i", n_s, Xn - target_points)
+                ok = (np.einsum("ij,ij->i", n_s, target.vertex_normals[t_samples]) > cos_limit) \
+                    & (((Xn - target_points) ** 2).sum(axis=1) < too_far)
                 w = ok * target_weight
-                H += (M[v] * w[:, None]).T @ M[v]
-                g += (M[v] * w[:, None]).T @ (X[v] - n_s * back[:, None])
+                H += (Mn * w[:, None]).T @ Mn
+                g += (Mn * w[:, None]).T @ (Xn - n_s * back[:, None])
             if len(landmarks) and stiffness >= opts.landmark_until:
                 landmark_terms(H, g)
             theta_new = solve(H, g, theta)

@@ -2,10 +2,15 @@
 poses with 12 farthest-point landmarks; ours beside trimesh's ``nricp_amberg``.
 
 Ground-truth RMSE: registered vertex i against the true pose's vertex i, as % of the
-rest pose's bounding-box diagonal. Surface distance: to the re-meshed target.
+rest pose's bounding-box diagonal. Surface distance: to the re-meshed target. One small
+registration runs first, so the table's times do not include loading the libraries.
+
+``--memory``: the rest pose and poses-2/05 subdivided twice (106k vertices, the target keeps
+the subdivided connectivity), registered alone in this process; prints its peak memory.
 """
 
 import pathlib
+import resource
 import sys
 import time
 
@@ -38,10 +43,31 @@ def surface_distance(V, Vt, Ft):
     return np.sqrt(igl.point_mesh_squared_distance(V, Vt, Ft)[0])
 
 
+def memory_case():
+    import igl
+
+    Vs, Fs, Vt, Ft, landmarks, truth = registration_case(FOLDER, "poses-2_cheburashka-05")
+    V, F = igl.upsample(Vs, Fs, 2)
+    T, _ = igl.upsample(truth, Fs, 2)  # the same subdivision of the true pose: vertex i matches vertex i
+    start = time.perf_counter()
+    result = register_nricp(V, F, T, F, [(i, i) for i, _ in landmarks])
+    seconds = time.perf_counter() - start
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2 ** 20
+    error = 100 * ground_truth_rmse(result.vertices, T, V)
+    print(f"{len(V):,} + {len(T):,} vertices: ground-truth RMSE {error:.3f} %, {seconds:.1f} s, "
+          f"peak memory {peak:.2f} GB (target <= 6 GB) -> {'met' if peak <= 6 else 'MISSED'}")
+
+
 def main():
     if not FOLDER.exists():
         sys.exit(f"needs {FOLDER}")
+    if "--memory" in sys.argv:
+        return memory_case()
     import igl
+    from core.procedural import tentacle_character
+
+    V0, V1, F = tentacle_character(40.0, rings=20, segments=10)
+    register_nricp(V0, F, V1, F, [(i, i) for i in (0, 50, 120, len(V0) - 1)])  # loads the libraries
 
     rows = []
     print(f"{'pose':24s} {'method':12s} {'gt rmse %':>10s} {'mean dist %':>12s} {'max dist %':>11s} {'time s':>8s}")
