@@ -121,9 +121,12 @@ def register_nricp(source_vertices, source_faces, target_vertices, target_faces,
     index = np.full(len(P), -1)
     index[inner] = np.arange(len(inner))
     active = pairs[index[pairs[:, 0]] >= 0]
+    report = progress or (lambda fraction, message: True)
+    if report(0.0, "Registering: handles and their weights") is False:
+        raise EStopError("Registration cancelled.")
     space = _SkinningSpace(P[inner], index[Fs], opts)
     landmarks_inner = np.stack([index[active[:, 0]], active[:, 1]], axis=1)
-    fitted, history = _fit(space, target, landmarks_inner, opts, diagonal, progress or (lambda f, m: True))
+    fitted, history = _fit(space, target, landmarks_inner, opts, diagonal, report)
     X[inner] = fitted
 
     d2, _, closest = target.tree.squared_distance(Vt, Ft, X)
