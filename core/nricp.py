@@ -272,12 +272,14 @@ def _fit(space, target, landmarks, opts, diagonal, report):
                 normals = igl.per_vertex_normals(X, space.F)
             H = stiffness * space.quadratic
             g = stiffness * space.rotation_term(theta)
-            # Source samples to the target's tangent plane at the nearest target vertex.
+            # Source samples to the target: the closest point on its surface and that face's plane.
             Xs = X[samples]
-            d, v = target.kdtree.query(Xs)
-            n_t = target.vertex_normals[v]
-            offset = np.einsum("ij,ij->i", n_t, Xs - Vt[v])
-            ok = (np.einsum("ij,ij->i", normals[samples], n_t) > cos_limit) & (d ** 2 < too_far) & ~target.boundary[v]
+            if (iteration - 1) % opts.refresh_every == 0:
+                d2, face, closest = target.tree.squared_distance(Vt, target.F, Xs)
+                n_t = target.face_normals[face]
+                keep = (d2 < too_far) & ~target.boundary_face[face]
+            offset = np.einsum("ij,ij->i", n_t, Xs - closest)
+            ok = keep & (np.einsum("ij,ij->i", normals[samples], n_t) > cos_limit)
             w = ok * sample_weight
             H += (Ms * w[:, None]).T @ Ms
             g += (Ms * w[:, None]).T @ (Xs - n_t * offset[:, None])
@@ -336,14 +338,15 @@ class _Target:
         self.V, self.F = V, F
         self.tree = igl.AABB()
         self.tree.init(V, F)
-        self.kdtree = cKDTree(V)
+        self.face_normals = np.nan_to_num(igl.per_face_normals(V, F, np.array([0.0, 0.0, 1.0])))
         self.vertex_normals = np.nan_to_num(igl.per_vertex_normals(V, F))
         area = vertex_areas(V, F)
         self.area = area / area.sum() if area.sum() > 0 else np.full(len(V), 1.0 / len(V))
         rims = igl.boundary_facets(F)[0]
         self.boundary_edges = len(rims)
-        self.boundary = np.zeros(len(V), dtype=bool)  # nothing is pulled onto the rim of a hole
-        self.boundary[rims.ravel()] = True
+        on_rim = np.zeros(len(V), dtype=bool)
+        on_rim[rims.ravel()] = True
+        self.boundary_face = on_rim[F].sum(axis=1) >= 2  # nothing is pulled onto the rim of a hole
 
 
 def _similarity(Vs, Fs, target, pairs, diagonal):
