@@ -54,7 +54,7 @@ class NricpOptions:
     rotation_groups: int = 3000  # ARAP rotations: one per vertex up to this many vertices, else per group of them
     landmark_weight: float = 15.0  # per landmark, in the data term's units
     landmark_until: float = 1.5  # landmarks are dropped below this stiffness
-    prewarp_iterations: int = 10  # landmark-only steps before the first closest point
+    prewarp_iterations: int = 5  # landmark-only steps before the first closest point
     prewarp_stiffness: float = 0.75
     symmetric_weight: float = 1.0  # target-to-source term; 0 turns it off
     max_normal_angle: float = 90.0  # degrees; correspondences whose normals differ more are ignored
@@ -267,34 +267,35 @@ def _fit(space, target, landmarks, opts, diagonal, report):
             raise EStopError("Registration cancelled.")
         start = time.perf_counter()
         for iteration in range(1, opts.iterations + 1):
-            X = M @ theta
             if (iteration - 1) % opts.refresh_every == 0:
+                # Correspondences, normals and weights change slowly: between refreshes only the
+                # points move along the planes, so the data term's matrix is kept.
+                X = M @ theta
                 normals = igl.per_vertex_normals(X, space.F)
-            H = stiffness * space.quadratic
-            g = stiffness * space.rotation_term(theta)
-            # Source samples to the target: the closest point on its surface and that face's plane.
-            Xs = X[samples]
-            if (iteration - 1) % opts.refresh_every == 0:
-                d2, face, closest = target.tree.squared_distance(Vt, target.F, Xs)
+                # Source samples to the target: the closest point on its surface, and that face's plane.
+                d2, face, closest = target.tree.squared_distance(Vt, target.F, X[samples])
                 n_t = target.face_normals[face]
-                keep = (d2 < too_far) & ~target.boundary_face[face]
-            offset = np.einsum("ij,ij->i", n_t, Xs - closest)
-            ok = keep & (np.einsum("ij,ij->i", normals[samples], n_t) > cos_limit)
-            w = ok * sample_weight
-            H += (Ms * w[:, None]).T @ Ms
-            g += (Ms * w[:, None]).T @ (Xs - n_t * offset[:, None])
-            mean_distance = float(np.abs(offset[ok]).mean()) if ok.any() else float("nan")
-            # Target samples to the source's tangent plane at the nearest source vertex.
-            if opts.symmetric_weight > 0:
-                if (iteration - 1) % opts.refresh_every == 0:
+                ok = (d2 < too_far) & ~target.boundary_face[face] \
+                    & (np.einsum("ij,ij->i", normals[samples], n_t) > cos_limit)
+                weighted_s = (Ms * (ok * sample_weight)[:, None]).T
+                data = weighted_s @ Ms
+                # Target samples to the source's tangent plane at the nearest source vertex.
+                if opts.symmetric_weight > 0:
                     nearest = cKDTree(X, balanced_tree=False, compact_nodes=False).query(target_points)[1]
-                Xn, n_s, Mn = X[nearest], normals[nearest], M[nearest]
-                back = np.einsum("ij,ij->i", n_s, Xn - target_points)
-                ok = (np.einsum("ij,ij->i", n_s, target.vertex_normals[t_samples]) > cos_limit) \
-                    & (((Xn - target_points) ** 2).sum(axis=1) < too_far)
-                w = ok * target_weight
-                H += (Mn * w[:, None]).T @ Mn
-                g += (Mn * w[:, None]).T @ (Xn - n_s * back[:, None])
+                    Mn, n_s = M[nearest], normals[nearest]
+                    ok_back = (np.einsum("ij,ij->i", n_s, target.vertex_normals[t_samples]) > cos_limit) \
+                        & (((X[nearest] - target_points) ** 2).sum(axis=1) < too_far)
+                    weighted_n = (Mn * (ok_back * target_weight)[:, None]).T
+                    data = data + weighted_n @ Mn
+            H = stiffness * space.quadratic + data
+            g = stiffness * space.rotation_term(theta)
+            Xs = Ms @ theta
+            offset = np.einsum("ij,ij->i", n_t, Xs - closest)
+            g += weighted_s @ (Xs - n_t * offset[:, None])
+            mean_distance = float(np.abs(offset[ok]).mean()) if ok.any() else float("nan")
+            if opts.symmetric_weight > 0:
+                Xn = Mn @ theta
+                g += weighted_n @ (Xn - n_s * np.einsum("ij,ij->i", n_s, Xn - target_points)[:, None])
             if len(landmarks) and stiffness >= opts.landmark_until:
                 landmark_terms(H, g)
             theta_new = solve(H, g, theta)
@@ -323,7 +324,7 @@ def _mesh_warnings(Fs, target, pairs):
     boundary = target.boundary_edges
     if boundary:
         warnings.append(f"The target has holes ({boundary:,} boundary edges): nothing is pulled into them.")
-    if not igl.is_edge_manifold(target.F)[0]:
+    if target.non_manifold_edges:
         warnings.append("The target has non-manifold edges: clean it for a better fit.")
     loose = np.setdiff1d(pairs[:, 0], Fs.ravel())
     if len(loose):
@@ -342,11 +343,15 @@ class _Target:
         self.vertex_normals = np.nan_to_num(igl.per_vertex_normals(V, F))
         area = vertex_areas(V, F)
         self.area = area / area.sum() if area.sum() > 0 else np.full(len(V), 1.0 / len(V))
-        rims = igl.boundary_facets(F)[0]
-        self.boundary_edges = len(rims)
-        on_rim = np.zeros(len(V), dtype=bool)
-        on_rim[rims.ravel()] = True
-        self.boundary_face = on_rim[F].sum(axis=1) >= 2  # nothing is pulled onto the rim of a hole
+        # Each undirected edge with the number of faces on it: 1 on a hole's rim, 3 or more where non-manifold.
+        halves = np.sort(F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+        key = halves[:, 0] * len(V) + halves[:, 1]
+        _, first, count = np.unique(key, return_index=True, return_counts=True)
+        self.boundary_edges = int((count == 1).sum())
+        self.non_manifold_edges = int((count > 2).sum())
+        # nothing is pulled onto the rim of a hole: faces with a boundary edge get no correspondences
+        self.boundary_face = np.zeros(len(F), dtype=bool)
+        self.boundary_face[first[count == 1] // 3] = True
 
 
 def _similarity(Vs, Fs, target, pairs, diagonal):
