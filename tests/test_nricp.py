@@ -17,7 +17,7 @@ def folder():
 def test_registration_onto_a_remeshed_pose_finds_the_true_correspondence(folder, pose, bound):
     """Ground truth: vertex i of the registered source against vertex i of the true pose.
 
-    Measured: 0.44 % and 1.43 % of the rest pose's diagonal (the second pose turns
+    Measured: 0.45 % and 1.59 % of the rest pose's diagonal (the second pose turns
     the head by 52 degrees and stretches the neck; the previous per-vertex ARAP fit gave
     0.58 % and 2.19 %). Lying on the surface is not enough: the mean distance is ~0 while
     the correspondence error is not.
