@@ -11,15 +11,17 @@ transforms per vertex cannot follow large rotations):
   Affine handles take the stretch near bending joints, which a rigid prior
   fights, while the few degrees of freedom keep vertices from sliding along the
   target, which per-vertex transforms and closest points leave undetermined;
-- the regulariser is ARAP with one rotation per vertex, evaluated in the
-  subspace (Jacobson et al. 2012, "Fast automatic skinning transformations"),
-  so every iteration solves a small dense system, not a mesh-sized one;
+- the regulariser is ARAP with one rotation per vertex (per few vertices on big
+  meshes), evaluated in the subspace (Jacobson et al. 2012, "Fast automatic
+  skinning transformations"), so every step solves a small dense system, not a
+  mesh-sized one, and over-relaxed steps make up for ICP's slow creep;
 - before any closest point is trusted the landmarks alone pull the subspace as
   rigidly as possible, so large rotations are taken first;
-- closest points go both ways, source to target and target to source, so parts
-  cannot slide off and leave some of the target uncovered; both are
-  point-to-plane against the nearest vertex's normal, on a fixed number of
-  samples, so the cost hardly grows with the mesh.
+- correspondences go both ways, so parts cannot slide off and leave some of the
+  target uncovered: source samples to the closest point on the target surface,
+  target samples to the nearest source vertex, both point-to-plane, on a fixed
+  number of samples (the cost hardly grows with the mesh) and refreshed every
+  few steps (they change slowly).
 A final projection puts every vertex on the target surface.
 """
 
@@ -47,7 +49,7 @@ class NricpOptions:
     """Settings of ``register_nricp``; the defaults suit scans of one character in two poses."""
 
     stiffness: tuple = (75.0, 30.0, 12.0, 6.0, 3.0, 1.5, 0.75, 0.375)  # ARAP weight per step
-    iterations: int = 5  # correspondence updates (each one local/global ARAP step) per stiffness, at most
+    iterations: int = 5  # local/global ARAP steps per stiffness, at most
     tolerance: float = 2e-4  # a step ends when no sample moves more than this (x target diagonal)
     handles: int = 24  # affine handles of the skinning subspace; more follow detail, fewer slide less
     samples: int = 1000  # correspondences per iteration, each way
@@ -59,7 +61,7 @@ class NricpOptions:
     symmetric_weight: float = 1.0  # target-to-source term; 0 turns it off
     max_normal_angle: float = 90.0  # degrees; correspondences whose normals differ more are ignored
     outlier_distance: float = 0.1  # correspondences farther than this (x target diagonal) are ignored
-    refresh_every: int = 3  # source normals and nearest source vertices change slowly: updated this often
+    refresh_every: int = 3  # correspondences, normals and their weights are updated every this many steps
     relaxation: float = 1.9  # over-relaxed global steps: ICP creeps along the surface, this speeds it up
     project: bool = True
 
@@ -147,7 +149,7 @@ class _SkinningSpace:
 
     def __init__(self, P, F, opts):
         n = len(P)
-        self.P, self.F, self.n = P, F, n
+        self.F, self.n = F, n
         L = igl.cotmatrix(P, F).tocoo()
         off = L.row != L.col
         i, j = L.row[off], L.col[off]
