@@ -209,21 +209,31 @@ def world_triangles(obj):
     if len(totals) == 0 or (totals != 3).any():
         raise EStopError(f"'{obj.name}' has {'no faces' if len(totals) == 0 else 'faces other than triangles'}: "
                          "clean it first (Clean Mesh), which leaves triangles.")
-    starts = np.empty(len(mesh.polygons), dtype=np.int32)
-    mesh.polygons.foreach_get("loop_start", starts)
-    F = corners[starts[:, None] + np.arange(3)].astype(np.int64)
+    F = corners[_triangle_loops(mesh)].astype(np.int64)
     M = np.array(obj.matrix_world, dtype=np.float64)
     return vertex_array(obj) @ M[:3, :3].T + M[:3, 3], F
+
+
+def _triangle_loops(mesh):
+    """(faces, 3) loop indices of a mesh of triangles: face i's corners, in order."""
+    starts = np.empty(len(mesh.polygons), dtype=np.int32)
+    mesh.polygons.foreach_get("loop_start", starts)
+    return starts[:, None] + np.arange(3)
+
+
+def write_image_pixels(image, rgb):
+    """An (H, W, 3) image in 0..1, rows from the top, into a Blender image of that size, opaque."""
+    h, w = rgb.shape[:2]
+    rgba = np.concatenate([rgb, np.ones((h, w, 1))], axis=2)[::-1]  # Blender's rows go up
+    image.pixels.foreach_set(np.ascontiguousarray(rgba, dtype=np.float32).ravel())
 
 
 def write_photo_texture(obj, image_rgb, uv):
     """The baked texture as the mesh's UV layer, a packed image and the material that shows it
     (replacing the first material)."""
     mesh = obj.data
-    starts = np.empty(len(mesh.polygons), dtype=np.int32)
-    mesh.polygons.foreach_get("loop_start", starts)
     per_loop = np.zeros((len(mesh.loops), 2), dtype=np.float32)
-    per_loop[starts[:, None] + np.arange(3)] = uv
+    per_loop[_triangle_loops(mesh)] = uv
     layer = mesh.uv_layers.get(PHOTO_TEXTURE) or mesh.uv_layers.new(name=PHOTO_TEXTURE)
     layer.data.foreach_set("uv", per_loop.ravel())
     mesh.uv_layers.active = layer
@@ -233,8 +243,7 @@ def write_photo_texture(obj, image_rgb, uv):
     if image is not None:
         bpy.data.images.remove(image)
     image = bpy.data.images.new(name, w, h)
-    rgba = np.concatenate([image_rgb, np.ones((h, w, 1), dtype=np.float32)], axis=2)[::-1]  # Blender's rows go up
-    image.pixels.foreach_set(np.ascontiguousarray(rgba, dtype=np.float32).ravel())
+    write_image_pixels(image, image_rgb)
     image.pack()
     material, texture = _matte_material(name, 'ShaderNodeTexImage')
     texture.image = image

@@ -112,8 +112,7 @@ class ESTOPMOTION_OT_preview_silhouette(EStopOperator, bpy.types.Operator):
             if preview is not None:
                 bpy.data.images.remove(preview)
             preview = bpy.data.images.new(SILHOUETTE_PREVIEW, w, h)
-        rgba = np.concatenate([shown, np.ones((h, w, 1))], axis=2)[::-1]  # Blender's rows go up
-        preview.pixels.foreach_set(rgba.astype(np.float32).ravel())
+        mesh_bridge.write_image_pixels(preview, shown)
         preview.update()
         self.report({'INFO'}, f"{100 * mask.mean():.1f} % of '{os.path.basename(path)}' is the figure "
                               f"(see the image '{SILHOUETTE_PREVIEW}')")
