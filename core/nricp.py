@@ -158,8 +158,7 @@ class _SkinningSpace:
         w = np.maximum(w, 1e-3 * max(np.abs(w).mean(), 1e-12))
         W = sp.csr_matrix((w, (i, j)), shape=(n, n))
         laplacian = (sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W).tocsr()
-        area = vertex_areas(P, F)
-        self.area = area / area.sum() if area.sum() > 0 else np.full(n, 1.0 / n)
+        self.area = _area_shares(P, F)
 
         handles = _handles(P, laplacian, opts.handles)
         weights = _biharmonic_weights(laplacian, self.area, handles)
@@ -191,6 +190,12 @@ class _SkinningSpace:
         # is row b * groups + g, column a, as G needs.
         R = igl.fit_rotations(S.transpose(0, 2, 1).reshape(-1, 3), True)
         return (self.G @ R.reshape(-1, 3).astype(np.float32)).astype(np.float64)
+
+
+def _area_shares(V, F):
+    """Each vertex's share of the surface area (equal shares on a surface of no area)."""
+    area = vertex_areas(V, F)
+    return area / area.sum() if area.sum() > 0 else np.full(len(V), 1.0 / len(V))
 
 
 def _handles(P, laplacian, count):
@@ -343,8 +348,7 @@ class _Target:
         self.tree.init(V, F)
         self.face_normals = np.nan_to_num(igl.per_face_normals(V, F, np.array([0.0, 0.0, 1.0])))
         self.vertex_normals = np.nan_to_num(igl.per_vertex_normals(V, F))
-        area = vertex_areas(V, F)
-        self.area = area / area.sum() if area.sum() > 0 else np.full(len(V), 1.0 / len(V))
+        self.area = _area_shares(V, F)
         # Each undirected edge with the number of faces on it: 1 on a hole's rim, 3 or more where non-manifold.
         halves = np.sort(F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
         key = halves[:, 0] * len(V) + halves[:, 1]
