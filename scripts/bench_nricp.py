@@ -21,7 +21,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
 from core.nricp import register_nricp  # noqa: E402
-from registration_cases import ground_truth_rmse, registration_case  # noqa: E402
+from registration_cases import farthest_points, ground_truth_rmse, registration_case  # noqa: E402
 
 FOLDER = ROOT.parent / "shared" / "data" / "cheburashka"
 POSES = ["poses-1_cheburashka-1", "poses-2_cheburashka-01", "poses-2_cheburashka-05", "poses-2_cheburashka-09"]
@@ -46,11 +46,13 @@ def surface_distance(V, Vt, Ft):
 def memory_case():
     import igl
 
-    Vs, Fs, Vt, Ft, landmarks, truth = registration_case(FOLDER, "poses-2_cheburashka-05")
-    V, F = igl.upsample(Vs, Fs, 2)
-    T, _ = igl.upsample(truth, Fs, 2)  # the same subdivision of the true pose: vertex i matches vertex i
+    # the same connectivity both sides: no re-meshed target is needed (nor pymeshlab in this process)
+    Vs, Fs = igl.read_triangle_mesh(str(FOLDER / "cheburashka_rest.obj"))
+    truth, _ = igl.read_triangle_mesh(str(FOLDER / "poses-2_cheburashka-05.obj"))
+    V, F = igl.upsample(Vs, Fs.astype(np.int64), 2)
+    T, _ = igl.upsample(truth, Fs.astype(np.int64), 2)  # the same subdivision: vertex i matches vertex i
     start = time.perf_counter()
-    result = register_nricp(V, F, T, F, [(i, i) for i, _ in landmarks])
+    result = register_nricp(V, F, T, F, [(i, i) for i in farthest_points(Vs, 12)])
     seconds = time.perf_counter() - start
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2 ** 20
     error = 100 * ground_truth_rmse(result.vertices, T, V)
