@@ -679,9 +679,11 @@ def _hull_entry(C, rays, grid, hull, steps=160):
     return entry
 
 
-def fuse_depths(grid, field_, cams, depths, scale, chunk=1 << 20):
+def fuse_depths(grid, field_, cams, depths, scale, min_views=3, chunk=1 << 20):
     """Truncated signed distance fusion of the depth maps, kept inside the hull (``field_``:
-    the hull's truncated field, positive outside, in units of the truncation)."""
+    the hull's truncated field, positive outside, in units of the truncation). Only voxels that
+    ``min_views`` depth maps see are carved: with few photos far apart (8 around the Middlebury
+    temple), one or two maps' mismatches would otherwise punch holes the hull does not have."""
     tau = grid.truncation
     candidates = np.flatnonzero(field_ < 1.0)
     fused = field_.copy()
@@ -701,7 +703,7 @@ def fuse_depths(grid, field_, cams, depths, scale, chunk=1 << 20):
             use = np.isfinite(sdf) & (sdf > -tau)
             total[use] += np.minimum(sdf[use], tau) / tau
             weight[use] += 1.0
-        seen = weight > 0
+        seen = weight >= min_views
         fused[index[seen]] = np.maximum(total[seen] / weight[seen], field_[index[seen]])
     _close_box(grid, fused, 1.0)
     return fused

@@ -46,18 +46,18 @@ def middlebury_ring(name, par):
     return read_middlebury_cameras(require_shared("middlebury", name, par))
 
 
-def test_the_middlebury_dino_from_its_odd_views_matches_the_silhouettes_of_the_even_ones():
+def novel_view_ious(name, par, stereo=True):
+    """Reconstruct a Middlebury ring from its odd views; the cleaned mesh's silhouette IoU in
+    each even (unseen) view, and the result."""
     from core.cleanup import clean_mesh
     from core.metrics import mask_iou, mesh_mask, middlebury_box, middlebury_silhouette
     from core.photos import read_photo
 
-    cameras = middlebury_ring("dinoSparseRing", "dinoSR_par.txt")
-    box = middlebury_box(require_shared("middlebury", "dinoSparseRing", "README.txt"))
+    cameras = middlebury_ring(name, par)
+    box = middlebury_box(require_shared("middlebury", name, "README.txt"))
     seen, unseen = cameras[0::2], cameras[1::2]
     result = reconstruct([c["path"] for c in seen], seen,
-                         ReconstructionOptions(mode="CALIBRATED", silhouette_threshold=0.19))
-    # the published calibration fits the photos: their SIFT points triangulate within a pixel
-    assert result.reprojection_error < 1.0 and not result.warnings
+                         ReconstructionOptions(mode="CALIBRATED", silhouette_threshold=0.19, stereo=stereo))
     V, F, report = clean_mesh(result.vertices, result.faces, 5000)
     assert report.after.watertight
     ious = []
@@ -65,10 +65,25 @@ def test_the_middlebury_dino_from_its_odd_views_matches_the_silhouettes_of_the_e
         image = read_photo(camera["path"])
         camera = dict(camera, width=image.shape[1], height=image.shape[0])
         ious.append(mask_iou(mesh_mask(V, F, camera), middlebury_silhouette(image, camera, box)))
-    print(f"novel-view IoU mean {np.mean(ious):.4f}, min {np.min(ious):.4f}")
+    print(f"{name} {'stereo' if stereo else 'hull'}: novel-view IoU mean {np.mean(ious):.4f}, min {np.min(ious):.4f}")
+    return np.array(ious), result
+
+
+def test_the_middlebury_dino_from_its_odd_views_matches_the_silhouettes_of_the_even_ones():
+    ious, result = novel_view_ious("dinoSparseRing", "dinoSR_par.txt")
+    # the published calibration fits the photos: their SIFT points triangulate within a pixel
+    assert result.reprojection_error < 1.0 and not result.warnings
     # measured 0.91 (min 0.85): eight views 45 degrees apart leave the hull wide between them, and
     # the untextured plaster gives stereo nothing to match (issue 4's target of 0.965 is not met)
-    assert np.mean(ious) >= 0.90 and np.min(ious) > 0.83
+    assert ious.mean() >= 0.90 and ious.min() > 0.83
+
+
+def test_stereo_on_the_sparse_temple_ring_keeps_what_the_hull_has():
+    hull, _ = novel_view_ious("templeSparseRing", "templeSR_par.txt", stereo=False)
+    stereo, _ = novel_view_ious("templeSparseRing", "templeSR_par.txt")
+    # measured: hull 0.922, stereo 0.922; when any one depth map could carve, stereo's mismatches
+    # at 45 degrees cut into the columns and steps (0.911, every unseen view below the hull's)
+    assert stereo.mean() >= hull.mean() - 0.003 and (stereo >= hull - 0.005).all()
 
 
 def test_cancel_stops_inside_pycolmaps_feature_extraction(tmp_path):
