@@ -216,3 +216,16 @@ def middlebury_box(readme):
     text = open(readme).read()
     numbers = re.findall(r"\(([-\d.eE]+) ([-\d.eE]+) ([-\d.eE]+)\)", text[text.lower().index("bounding box"):])
     return np.array(numbers[:2], dtype=np.float64)
+
+
+def middlebury_view_ious(vertices, faces, cameras, box):
+    """Per Middlebury view (a camera dict with K, R, t and its photo's path): the IoU of the
+    mesh's silhouette with the photo's (``middlebury_silhouette``)."""
+    from .photos import read_photo
+
+    ious = []
+    for camera in cameras:
+        image = read_photo(camera["path"])
+        camera = dict(camera, width=image.shape[1], height=image.shape[0])
+        ious.append(mask_iou(mesh_mask(vertices, faces, camera), middlebury_silhouette(image, camera, box)))
+    return np.array(ious)

@@ -31,8 +31,7 @@ sys.path[:0] = [str(ROOT), str(ROOT / "scripts")]
 from core.camera import read_middlebury_cameras  # noqa: E402
 from core.cleanup import clean_mesh  # noqa: E402
 from core.meshcheck import bounding_box_diagonal  # noqa: E402
-from core.metrics import (compare_surfaces, mask_iou, mesh_mask, middlebury_box, middlebury_silhouette,  # noqa: E402
-                          surface_samples)
+from core.metrics import compare_surfaces, middlebury_box, middlebury_view_ious, surface_samples  # noqa: E402
 from core.procedural import clay_character  # noqa: E402
 from core.reconstruct import ReconstructionOptions, reconstruct  # noqa: E402
 from turntable_scene import render_turntable, ring_cameras  # noqa: E402
@@ -86,8 +85,6 @@ def synthetic(width, height, rings):
 
 
 def middlebury():
-    from core.photos import read_photo
-
     print("(2) Middlebury rings with their cameras: odd views in, silhouettes of the even views")
     print(f"{'set':18s} {'method':12s} {'IoU mean':>8s} {'IoU min':>8s} {'time s':>7s}")
     for name, par in (("dinoSparseRing", "dinoSR_par.txt"), ("templeSparseRing", "templeSR_par.txt")):
@@ -103,11 +100,7 @@ def middlebury():
             result = reconstruct([c["path"] for c in seen], seen, options)
             elapsed = time.perf_counter() - start
             Vc, Fc, _ = clean_mesh(result.vertices, result.faces, 5000)
-            ious = []
-            for camera in unseen:
-                image = read_photo(camera["path"])
-                camera = dict(camera, width=image.shape[1], height=image.shape[0])
-                ious.append(mask_iou(mesh_mask(Vc, Fc, camera), middlebury_silhouette(image, camera, box)))
+            ious = middlebury_view_ious(Vc, Fc, unseen, box)
             print(f"{name:18s} {'stereo' if stereo else 'visual hull':12s} {np.mean(ious):8.4f} {np.min(ious):8.4f} "
                   f"{elapsed:7.1f}", flush=True)
 

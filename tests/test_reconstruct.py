@@ -50,8 +50,7 @@ def novel_view_ious(name, par, stereo=True):
     """Reconstruct a Middlebury ring from its odd views; the cleaned mesh's silhouette IoU in
     each even (unseen) view, and the result."""
     from core.cleanup import clean_mesh
-    from core.metrics import mask_iou, mesh_mask, middlebury_box, middlebury_silhouette
-    from core.photos import read_photo
+    from core.metrics import middlebury_box, middlebury_view_ious
 
     cameras = middlebury_ring(name, par)
     box = middlebury_box(require_shared("middlebury", name, "README.txt"))
@@ -60,13 +59,9 @@ def novel_view_ious(name, par, stereo=True):
                          ReconstructionOptions(mode="CALIBRATED", silhouette_threshold=0.19, stereo=stereo))
     V, F, report = clean_mesh(result.vertices, result.faces, 5000)
     assert report.after.watertight
-    ious = []
-    for camera in unseen:
-        image = read_photo(camera["path"])
-        camera = dict(camera, width=image.shape[1], height=image.shape[0])
-        ious.append(mask_iou(mesh_mask(V, F, camera), middlebury_silhouette(image, camera, box)))
+    ious = middlebury_view_ious(V, F, unseen, box)
     print(f"{name} {'stereo' if stereo else 'hull'}: novel-view IoU mean {np.mean(ious):.4f}, min {np.min(ious):.4f}")
-    return np.array(ious), result
+    return ious, result
 
 
 def test_the_middlebury_dino_from_its_odd_views_matches_the_silhouettes_of_the_even_ones():
