@@ -141,20 +141,28 @@ class SurfaceComparison:
     recall: float       # share of the truth's samples within ``threshold`` of the result
     f_score: float
     threshold: float
+    junk: float = 0.0   # share of the result's area (samples) farther than 3 ``threshold`` from the truth
 
 
-def compare_surfaces(vertices, faces, true_vertices, true_faces, threshold, samples=250_000, seed=0):
+def compare_surfaces(vertices, faces, true_vertices, true_faces, threshold, samples=250_000, seed=0, above=None):
     """Chamfer distance and F-score of a reconstruction against the true surface, from
-    ``samples`` area-uniform points on each (so the truth against itself is not exactly 0)."""
+    ``samples`` area-uniform points on each (so the truth against itself is not exactly 0).
+    ``above``: only the parts of both above the height z = ``above`` count (a figure standing on
+    the ground: the ground and the soles are not the figure's shape), except in ``junk``, which
+    counts all of the result (ground, shadow and floaters left in it)."""
     from scipy.spatial import cKDTree
 
     mine = surface_samples(vertices, faces, samples, seed)
     truth = surface_samples(true_vertices, true_faces, samples, seed + 1)
     to_truth = cKDTree(truth).query(mine, workers=-1)[0]
+    junk = float((to_truth > 3 * threshold).mean())
+    if above is not None:
+        to_truth = to_truth[mine[:, 2] > above]
+        mine, truth = mine[mine[:, 2] > above], truth[truth[:, 2] > above]
     to_mine = cKDTree(mine).query(truth, workers=-1)[0]
     precision, recall = float((to_truth < threshold).mean()), float((to_mine < threshold).mean())
     f = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
-    return SurfaceComparison(0.5 * (to_truth.mean() + to_mine.mean()), precision, recall, f, threshold)
+    return SurfaceComparison(0.5 * (to_truth.mean() + to_mine.mean()), precision, recall, f, threshold, junk)
 
 
 def mesh_mask(vertices, faces, camera):

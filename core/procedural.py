@@ -148,3 +148,168 @@ def clay_colours(V, seed=3):
     k = np.minimum(position.astype(int), len(palette) - 2)
     w = (position - k)[:, None]
     return palette[k] * (1 - w) + palette[k + 1] * w
+
+
+# --- a family of clay figures standing on the ground --------------------------------------------
+
+def _sdf_ellipsoid(P, centre, radii):
+    radii = np.asarray(radii, dtype=np.float64)
+    return (np.linalg.norm((P - centre) / radii, axis=1) - 1.0) * radii.min()
+
+
+def _sdf_capsule(P, a, b, ra, rb):
+    """A limb from ``a`` (radius ``ra``) to ``b`` (radius ``rb``), round at both ends."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    ab = b - a
+    h = np.clip((P - a) @ ab / (ab @ ab), 0.0, 1.0)
+    return np.linalg.norm(P - a - h[:, None] * ab, axis=1) - (ra + (rb - ra) * h)
+
+
+def _smooth_union(d, e, k=0.08):
+    h = np.clip(0.5 + 0.5 * (e - d) / k, 0.0, 1.0)
+    return e * (1 - h) + d * h - k * h * (1 - h)
+
+
+BUILDS = ("biped", "arm_on_body", "quadruped", "long_ears", "tailed", "stocky")
+SURFACES = ("plain", "painted", "dark_paint")
+# the reconstruction benchmark's family: mostly plain clay, one painted, one with dark paint
+CLAY_FAMILY = (("biped", "plain"), ("arm_on_body", "plain"), ("quadruped", "plain"),
+               ("long_ears", "painted"), ("tailed", "dark_paint"), ("stocky", "plain"))
+
+
+def _figure_parts(build, rng):
+    """Solid parts (("e", centre, radii) ellipsoids and ("c", a, b, ra, rb) limbs), hollows
+    (ellipsoids carved out: mouth, eye sockets, a pocket) and where dark paint goes, for one
+    build; ``rng`` varies the proportions. z is up, the face looks along -y, the feet on z = 0."""
+    j = lambda scale=0.1: 1.0 + scale * (rng.random() - 0.5) * 2  # noqa: E731  (a jitter of +-scale)
+    parts, hollows = [], []
+    if build == "quadruped":
+        length, height = 0.62 * j(), 0.62 * j()
+        parts.append(("e", (0, 0, height), (0.3 * j(), length, 0.26 * j())))
+        for x in (-0.17, 0.17):
+            for y in (-0.62 * length, 0.62 * length):
+                spread = 0.04 * j(1.0)
+                parts.append(("c", (x, y, height - 0.05), (x * 1.15 + spread, y * 1.05, 0.075), 0.1, 0.075))
+        head = np.array([0, -length - 0.12, height + 0.3 * j()])
+        hr = 0.24 * j()
+        parts.append(("c", (0, -0.7 * length, height + 0.1), head + (0, 0.05, -0.05), 0.15, 0.12))
+        parts.append(("e", head, (hr, 1.1 * hr, 0.9 * hr)))
+        for x in (-1, 1):
+            parts.append(("e", head + (x * 0.6 * hr, 0.3 * hr, 0.85 * hr), (0.06, 0.05, 0.13 * j())))
+        tail = [np.array([0, length * 0.95, height + 0.05])]
+        for k in range(3):
+            tail.append(tail[-1] + (0.06 * (rng.random() - 0.5), 0.16, 0.1 + 0.05 * k))
+        for a, b in zip(tail, tail[1:]):
+            parts.append(("c", a, b, 0.06, 0.05))
+        face = head + (0, -1.05 * hr, 0)
+        body_front = np.array([0.29, 0.0, height])  # the pocket sits in the flank
+        pocket_axes = (0.06, 0.12, 0.09)
+    else:
+        stocky, tailed = build == "stocky", build == "tailed"
+        hip = (0.32 if stocky else 0.55 if not tailed else 0.0) * j()
+        body_c = np.array([0, 0, hip + (0.3 if stocky else 0.32) * j()])
+        body_r = np.array([0.42 if stocky else 0.36, 0.34 if stocky else 0.3, 0.36 if stocky else 0.4]) * j()
+        if tailed:  # a seated blob: its belly rests on the ground
+            body_c = np.array([0, 0, 0.45 * j()])
+            body_r = np.array([0.45, 0.4, 0.46]) * j()
+        parts.append(("e", body_c, body_r))
+        top = body_c[2] + body_r[2]
+        hr = (0.42 if stocky else 0.28) * j()
+        head = np.array([0, -0.02, top + 0.75 * hr])
+        parts.append(("e", head, (hr, 0.95 * hr, 0.92 * hr)))
+        if not tailed:
+            for x in (-1, 1):  # legs and flat feet
+                foot = np.array([x * 0.19 * j(), -0.06, 0.06])
+                parts.append(("c", (x * 0.17, 0, hip + 0.05), foot + (0, 0.04, 0.05), 0.13, 0.11))
+                parts.append(("e", foot, (0.13, 0.2 * j(), 0.06)))
+        shoulder_z = top - 0.12
+        for x in (-1, 1):
+            shoulder = np.array([x * 0.82 * body_r[0], 0, shoulder_z])
+            if build == "arm_on_body" and x > 0:  # hanging down, pressed against the side
+                hand = np.array([x * (body_r[0] + 0.06), -0.1, body_c[2] - 0.1])
+            else:
+                angle = np.radians(35 + 25 * rng.random())
+                reach = 0.45 * j()
+                hand = shoulder + reach * np.array([x * np.cos(angle), -0.15, -np.sin(angle)])
+            parts.append(("c", shoulder, hand, 0.09, 0.075))
+            parts.append(("e", hand, (0.085, 0.085, 0.085)))
+        ear = 0.55 if build == "long_ears" else 0.16
+        for x in (-1, 1):
+            base = head + (x * 0.55 * hr, 0.05, 0.7 * hr)
+            parts.append(("c", base, base + (x * 0.12 * ear, 0.02, ear * j()), 0.07, 0.055))
+        if tailed:  # a tail that lies on the ground and curls up
+            tail = [np.array([0, body_r[1] * 0.9, 0.12])]
+            for k in range(5):
+                angle = np.pi / 2 + k * 0.55
+                tail.append(tail[-1] + 0.17 * np.array([0.7 * np.cos(angle), 0.75, 0.25 * k]))
+            for a, b in zip(tail, tail[1:]):
+                parts.append(("c", a, b, 0.09, 0.07))
+        face = head + (0, -0.95 * hr, 0)
+        body_front = body_c + (0.3 * body_r[0], -body_r[1], -0.2 * body_r[2])
+        pocket_axes = (0.1, 0.08, 0.07)
+    hollows.append((face + (0, 0.01, -0.35 * hr), (0.45 * hr, 0.45 * hr, 0.14 * hr)))  # open mouth
+    for x in (-1, 1):  # eye sockets
+        hollows.append((face + (x * 0.38 * hr, 0.12 * hr, 0.3 * hr), (0.2 * hr, 0.22 * hr, 0.17 * hr)))
+    hollows.append((body_front, pocket_axes))  # a pocket in the belly or the flank
+    dark = [(face + (0, 0.1 * hr, 0.3 * hr), 0.6 * hr)]  # dark paint: round the eyes ...
+    dark += [(np.array([x, -0.06, 0.05]), 0.17) for x in (-0.19, 0.19)]  # ... and the feet (boots)
+    return parts, hollows, dark
+
+
+def clay_figure(build="biped", surface="plain", seed=0, resolution=144):
+    """One of a family of clay figures standing on the ground plane (z = 0), each with hollows
+    no silhouette shows (an open mouth, eye sockets and a pocket): ``build`` from BUILDS,
+    ``surface`` from SURFACES (one clay colour with faint value noise, painted with a multi-
+    colour noise, or plain with dark paint round the eyes and on the feet), ``seed`` varies the
+    proportions and the colours. Returns ``(vertices, faces, colours)`` (linear RGB in [0, 1])."""
+    import igl
+
+    if build not in BUILDS or surface not in SURFACES:
+        raise ValueError(f"build must be one of {BUILDS}, surface one of {SURFACES}")
+    rng = np.random.default_rng([seed, BUILDS.index(build)])
+    parts, hollows, dark = _figure_parts(build, rng)
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    for part in parts:
+        points = [np.asarray(part[1]), np.asarray(part[2])] if part[0] == "c" else [np.asarray(part[1])]
+        reach = max(part[3], part[4]) if part[0] == "c" else max(part[2])
+        for p in points:
+            lo, hi = np.minimum(lo, p - reach), np.maximum(hi, p + reach)
+    lo, hi = lo - 0.1, hi + 0.1
+    lo[2] = -0.1
+    spacing = (hi - lo).max() / resolution
+    axes = [np.arange(lo[k], hi[k] + spacing, spacing) for k in range(3)]
+    z, y, x = np.meshgrid(axes[2], axes[1], axes[0], indexing="ij")  # x fastest, as igl wants
+    P = np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1)
+    d = None
+    for part in parts:
+        e = _sdf_ellipsoid(P, *part[1:]) if part[0] == "e" else _sdf_capsule(P, *part[1:])
+        d = e if d is None else _smooth_union(d, e, 0.07)
+    for centre, radii in hollows:
+        d = np.maximum(d, -_sdf_ellipsoid(P, centre, radii))
+    d = np.maximum(d, -P[:, 2])  # flat soles: what stands on the ground is cut by it
+    V, F, _ = igl.marching_cubes(d, P, len(axes[0]), len(axes[1]), len(axes[2]), 0.0)
+    F = F.astype(np.int64)
+    V[:, 2] -= V[:, 2].min()
+    _orient_outward(V, F)
+    return V, F, _figure_colours(V, surface, dark, rng)
+
+
+CLAY_COLOURS = np.array([[0.45, 0.12, 0.05], [0.08, 0.25, 0.07], [0.07, 0.12, 0.40], [0.55, 0.40, 0.12],
+                         [0.35, 0.33, 0.30], [0.50, 0.20, 0.25]])  # linear RGB: terracotta, green, blue, ochre, grey, rose
+
+
+def _figure_colours(V, surface, dark, rng):
+    if surface == "painted":
+        return clay_colours(V, int(rng.integers(1 << 16)))
+    base = CLAY_COLOURS[rng.integers(len(CLAY_COLOURS))]
+    lo, hi = V.min(axis=0), V.max(axis=0)
+    from scipy.ndimage import map_coordinates
+    grid = rng.random((17, 17, 17))
+    noise = map_coordinates(grid, ((V - lo) / (hi - lo + 1e-12) * 16).T, order=3, mode="nearest")
+    colours = base * (1.0 + 0.08 * (noise - 0.5))[:, None]  # faint: fingerprints and smoothing
+    if surface == "dark_paint":
+        for centre, radius in dark:
+            near = np.linalg.norm(V - centre, axis=1) < radius
+            colours[near] = (0.015, 0.012, 0.01)
+    return np.clip(colours, 0.0, 1.0)

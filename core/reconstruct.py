@@ -5,7 +5,10 @@
 3. A visual hull as a signed field on a voxel grid (sub-voxel: the silhouettes' distance
    transforms are sampled, not their masks).
 4. Depth maps by a vectorised plane sweep (windowed NCC), each pixel's depth range starting
-   where its ray enters the hull, so only hollows the silhouettes cannot show are searched.
+   where its ray enters the hull, so only hollows the silhouettes cannot show are searched. A
+   depth is kept only where the window has texture, one depth clearly beats every other, and
+   another depth map agrees with it: on plain clay, where the shading alone matches at many
+   depths, the hull stands.
 5. Fusion: a truncated signed distance field over the hull's grid (views that see past a voxel
    carve it), never outside the hull; its zero level by marching cubes.
 6. Surface: pymeshlab screened Poisson on that level's oriented points, trimmed by density,
@@ -36,12 +39,19 @@ class ReconstructionOptions:
     photos_per_turn: int = 0          # along the turntable (0: one ring); CALIBRATED: cameras given
     silhouette_threshold: float = 0.12  # colour distance to the backdrop, 0..1
     hull_resolution: int = 160        # voxels along the longest side of the figure's box
+    # share of the views that may disagree on a hull point (_hull_values): 1/12 makes more photos
+    # only help on the Middlebury rings, but keeps the flat junk beside the feet of a figure on a
+    # turntable (few views carve it), so it waits for the ground's removal; 0: every view carves
+    hull_dissent: float = 0.0
     stereo: bool = True               # False: the visual hull alone
     stereo_scale: int = 2             # depth maps at 1/stereo_scale of the photo size
     depth_samples: int = 48
     hollow_depth: float = 0.15        # deepest hollow searched, as a fraction of the box diagonal
     neighbours: int = 4
     min_ncc: float = 0.8               # weaker matches are left to the hull
+    min_margin: float = 0.05           # how much the best depth's score must beat any depth away from it
+    min_texture: float = 0.01          # grey-level spread (0..1) a window needs to be matched at all
+    min_agreeing: int = 1              # other depth maps that must agree with a depth (geometric consistency)
     poisson_depth: int = 9
     max_features: int = 8192
     workspace: str = ""               # where pycolmap's database goes; empty: a temporary folder
@@ -110,11 +120,13 @@ class _Steps:
         self.timings["total"] = time.perf_counter() - self._start
 
 
-def reconstruct(image_paths, cameras=None, options=None, progress=None):
+def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=None):
     """A closed, coloured mesh of the figure in ``image_paths``; see the module's docstring.
 
     ``cameras``: one dict per photo (in that order) when they are known, or None to solve them
-    from the photos. ``progress(fraction, message)`` returning False cancels (EStopError).
+    from the photos. ``masks``: the figure's silhouette per photo (boolean arrays, e.g. from a
+    matte pass) when known, instead of separating it from the backdrop.
+    ``progress(fraction, message)`` returning False cancels (EStopError).
     """
     options = options or ReconstructionOptions()
     if options.mode not in MODES:
@@ -122,21 +134,20 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None):
     paths = [os.fspath(p) for p in image_paths]
     photos = check_photos(paths)
     steps = _Steps(progress, options.stereo)
-    warnings, known_masks = [], {}
+    warnings = []
+    known_masks = {} if masks is None else {p: np.asarray(m, dtype=bool) for p, m in zip(paths, masks)}
 
     steps.begin("cameras", "Solving cameras")
     if cameras is not None:
         if len(cameras) != len(paths):
             raise EStopError(f"{len(cameras)} cameras for {len(paths)} photos: give one camera per photo.")
         cams = [dict(c, path=p, width=photos.width, height=photos.height) for c, p in zip(cameras, paths)]
-        points, reprojection = triangulate_given_cameras(cams, options, steps)
-        if points < 10 or reprojection > 2.0:
-            warnings.append(
-                f"The calibration does not fit the photos well ({points} points triangulated, mean reprojection "
-                f"error {reprojection:.1f} px): check that the calibration file belongs to these photos, "
-                "in this order, or use Free capture.")
+        check = triangulate_given_cameras(cams, options, steps)
+        reprojection = check.reprojection_error
+        if check.verdict:
+            warnings.append(check.verdict)
     else:
-        if options.mode == "TURNTABLE":  # the backdrop stands still while the figure turns: ignore it
+        if options.mode == "TURNTABLE" and not known_masks:  # the backdrop stands still while the figure turns: ignore it
             known_masks = {p: silhouette(read_photo(p), options.silhouette_threshold) for p in paths}
         cams, reprojection = solve_cameras(paths, photos, options, steps,
                                            [known_masks[p] for p in paths] if known_masks else None)
@@ -157,8 +168,8 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None):
                          "or shoot on a plainer backdrop.")
 
     steps.begin("hull", "Carving the visual hull")
-    grid = figure_grid(cams, masks, options.hull_resolution)
-    hull = hull_field(grid, cams, masks)
+    grid = figure_grid(cams, masks, options.hull_resolution, options.hull_dissent)
+    hull = hull_field(grid, cams, masks, options.hull_dissent)
     if (hull < 0).sum() < 8:
         raise EStopError("The silhouettes do not agree on any volume: check the cameras (or the capture mode) "
                          "and the silhouette threshold.")
@@ -176,6 +187,8 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None):
             depths.append(plane_sweep_depth(i, cams, images, masks, grid, hull, options))
     if options.stereo:
         steps.begin("fusion", "Fusing the depth maps")
+        depths = consistent_depths(cams, depths, options.stereo_scale, 1.5 * grid.spacing, options.min_agreeing,
+                                   options.neighbours)
         field_ = fuse_depths(grid, field_, cams, depths, options.stereo_scale)
     steps.begin("surface", "Building the surface")
     V, F = surface_from_field(grid, field_, options.poisson_depth)
@@ -320,10 +333,33 @@ def solve_cameras(paths, photos, options, steps, masks=None):
     return cams, float(model.compute_mean_reprojection_error())
 
 
+@dataclass(frozen=True)
+class CalibrationCheck:
+    """How well given cameras fit their photos: SIFT matches between neighbouring photos (verified
+    by their own two-view geometry, whatever the cameras say) triangulated with the cameras."""
+    matches: int               # verified feature matches between neighbouring photos
+    points: int                # of those, triangulated onto the given cameras
+    reprojection_error: float  # px, mean over the points (inf without any)
+
+    MIN_MATCHES = 100  # fewer, and the photos say too little to judge the calibration by
+
+    @property
+    def verdict(self):
+        """None when the cameras fit; else what the artist is told (two cases, two messages)."""
+        if self.points >= 10 and self.reprojection_error <= 2.0:
+            return None
+        if self.matches < self.MIN_MATCHES:
+            return (f"The photos have too little texture to check the calibration against them (only {self.matches} "
+                    "feature matches between neighbouring photos): it is used as given. If the mesh comes out "
+                    "wrong, check that the calibration file belongs to these photos, in this order.")
+        return (f"The calibration does not fit the photos ({self.points} points triangulated from {self.matches} "
+                f"feature matches, mean reprojection error {self.reprojection_error:.1f} px): check that the "
+                "calibration file belongs to these photos, in this order, or use Free capture.")
+
+
 def triangulate_given_cameras(cams, options, steps):
-    """Sparse points from the given cameras (pycolmap's triangulate_points on SIFT matches between
-    neighbouring views): how many, and their mean reprojection error in px, say whether the
-    calibration fits the photos."""
+    """A ``CalibrationCheck`` of the given cameras: SIFT matches between neighbouring views,
+    triangulated onto the cameras by pycolmap's triangulate_points."""
     import pycolmap
 
     folder, names = image_names([c["path"] for c in cams])
@@ -340,13 +376,14 @@ def triangulate_given_cameras(cams, options, steps):
         steps.report(0.8, "Checking the calibration (triangulating)")
         db = pycolmap.Database.open(database)
         ids = {image.name: (image.image_id, image.camera_id) for image in db.read_all_images()}
+        matches = int(db.num_inlier_matches())
         db.close()  # before the folder goes (Windows keeps open files)
         given = os.path.join(workspace, "given")
         write_text_model(given, cams, names, ids=[ids[name] for name in names])
         model = pycolmap.triangulate_points(pycolmap.Reconstruction(given), database, folder,
                                             os.path.join(workspace, "triangulated"), cancellation_token=token)
     points = model.num_points3D()
-    return points, float(model.compute_mean_reprojection_error()) if points else float("inf")
+    return CalibrationCheck(matches, points, float(model.compute_mean_reprojection_error()) if points else float("inf"))
 
 
 def _moved(cam, R, c):
@@ -491,10 +528,16 @@ def _sample_image(image, u, v, order=1, cval=np.nan):
     return map_coordinates(image, np.stack([v, u]), order=order, mode="constant", cval=cval)
 
 
-def _hull_values(X, cams, distances, min_views=2):
+def _hull_values(X, cams, distances, min_views=2, dissent=0.0):
     """Visual hull field at points ``X``: the largest silhouette distance over the views (world
-    units, positive outside); points seen by fewer than ``min_views`` photos count as outside."""
-    value = np.full(len(X), -np.inf)
+    units, positive outside); points seen by fewer than ``min_views`` photos count as outside.
+
+    ``dissent``: the share of the views that see a point that may call it outside while it stays
+    in the hull (the value is then the largest but that many): none with few photos (each one
+    carves what only it sees), one per 1 / ``dissent`` views, so one photo whose silhouette misses
+    part of the figure (a dark crevice, a highlight on pale clay) cannot cut it away."""
+    most = int(len(cams) * dissent)
+    top = np.full((most + 1, len(X)), -np.inf)  # the most + 1 largest values, ascending
     seen = np.zeros(len(X), dtype=np.int32)
     for cam, distance in zip(cams, distances):
         u, v, z = _project(cam, X)
@@ -502,13 +545,19 @@ def _hull_values(X, cams, distances, min_views=2):
         inside = (z > 0) & (u >= 0) & (v >= 0) & (u <= w - 1) & (v <= h - 1)
         d = np.full(len(X), -np.inf)
         d[inside] = _sample_image(distance, u[inside], v[inside]) * z[inside] / cam["K"][0, 0]
-        value = np.maximum(value, d)
+        if most:
+            top = np.sort(np.vstack([top, d]), axis=0)[1:]
+        else:
+            top[0] = np.maximum(top[0], d)
         seen += inside
+    # the views that do not see a point have no say: its dissent is a share of those that do
+    allowed = (seen * dissent).astype(np.int64)
+    value = np.take_along_axis(top, (most - np.minimum(allowed, most))[None], axis=0)[0]
     value[seen < min_views] = np.inf
     return value
 
 
-def figure_grid(cams, masks, resolution):
+def figure_grid(cams, masks, resolution, dissent=0.0):
     """A voxel grid around the figure: a coarse carve in the region all cameras look at, then
     that carve's bounding box with a margin, at ``resolution`` voxels along its longest side."""
     centres = np.array([_centre(c) for c in cams])
@@ -523,7 +572,7 @@ def figure_grid(cams, masks, resolution):
         spacing = (hi - lo).max() / (n - 1)
         grid = VoxelGrid(lo, spacing, tuple(np.maximum(2, np.ceil((hi - lo) / spacing).astype(int) + 1)))
         X = grid.points()
-        inside = _hull_values(X, cams, distances) < 0
+        inside = _hull_values(X, cams, distances, dissent=dissent) < 0
         if not inside.any():
             raise EStopError("The silhouettes do not agree on any volume: check the cameras (or the capture mode) "
                              "and the silhouette threshold.")
@@ -535,14 +584,15 @@ def figure_grid(cams, masks, resolution):
     return grid
 
 
-def hull_field(grid, cams, masks, chunk=1 << 20):
-    """The visual hull's field over the grid (world units, positive outside)."""
+def hull_field(grid, cams, masks, dissent=0.0, chunk=1 << 20):
+    """The visual hull's field over the grid (world units, positive outside); ``dissent``: see
+    ``_hull_values``."""
     distances = getattr(grid, "distances", None) or [_signed_pixel_distance(m) for m in masks]
     total = int(np.prod(grid.shape))
     out = np.empty(total)
     for start in range(0, total, chunk):
         index = np.arange(start, min(total, start + chunk))
-        out[index] = _hull_values(grid.points(index), cams, distances)
+        out[index] = _hull_values(grid.points(index), cams, distances, dissent=dissent)
     out = np.minimum(out, 10 * grid.spacing)
     _close_box(grid, out, 10 * grid.spacing)
     return out
@@ -643,16 +693,52 @@ def plane_sweep_depth(index, cams, images, masks, grid, hull, options):
         best = per_view[-min(2, len(per_view)):].mean(axis=0)  # the best two views: robust to occlusion
         scores[k] = np.where(in_hull, best, -1.0)
     k = np.argmax(scores, axis=0)
-    best = scores[k, np.arange(len(k))]
+    columns = np.arange(len(k))
+    best = scores[k, columns]
     inner = (k > 0) & (k < len(offsets) - 1)
-    a = scores[np.maximum(k - 1, 0), np.arange(len(k))]
-    c = scores[np.minimum(k + 1, len(offsets) - 1), np.arange(len(k))]
+    a = scores[np.maximum(k - 1, 0), columns]
+    c = scores[np.minimum(k + 1, len(offsets) - 1), columns]
     denominator = a - 2 * best + c
     shift = np.where(inner & (denominator < 0), 0.5 * (a - c) / np.where(denominator < 0, denominator, -1), 0.0)
     z = entry + np.interp(k + np.clip(shift, -0.5, 0.5), np.arange(len(offsets)), offsets)
-    good = best >= options.min_ncc
+    # a depth is trusted only where the window has texture of its own and one depth clearly wins: on
+    # plain clay the shading is a smooth ramp, which matches itself at every depth of the sweep
+    away = np.abs(np.arange(len(offsets))[:, None] - k[None, :]) > 2
+    runner_up = np.where(away, scores, -1.0).max(axis=0)
+    texture = np.sqrt(np.maximum(var_i[pr, pc], 0.0))
+    good = (best >= options.min_ncc) & (best - runner_up >= options.min_margin) & (texture >= options.min_texture)
     depth[pr[good] + r0, pc[good] + c0] = z[good]
     return depth
+
+
+def consistent_depths(cams, depths, scale, tolerance, min_agreeing=1, neighbours=4):
+    """The depth maps with every depth removed that fewer than ``min_agreeing`` of the nearest
+    ``neighbours`` other maps agree with (the point it makes lands within ``tolerance`` of their
+    depth there): a false match is rarely made twice, from other viewpoints, at the same place."""
+    focus = _focus(cams)
+    out = []
+    for i, (cam, depth) in enumerate(zip(cams, depths)):
+        rows, cols = np.nonzero(np.isfinite(depth))
+        if not len(rows):
+            out.append(depth)
+            continue
+        u, v = (cols + 0.5) * scale, (rows + 0.5) * scale
+        rays = np.stack([u, v, np.ones_like(u)], axis=1) @ np.linalg.inv(cam["K"]).T @ cam["R"]
+        X = _centre(cam) + rays * depth[rows, cols][:, None]
+        agree = np.zeros(len(X), dtype=np.int32)
+        for j in _neighbours(i, cams, neighbours, focus, max_angle=60.0):
+            uj, vj, zj = _project(cams[j], X, scale)
+            h, w = depths[j].shape
+            iu, iv = np.rint(uj).astype(np.int64), np.rint(vj).astype(np.int64)
+            inside = (zj > 0) & (iu >= 0) & (iv >= 0) & (iu < w) & (iv < h)
+            dj = np.full(len(X), np.nan)
+            dj[inside] = depths[j][iv[inside], iu[inside]]
+            agree += np.abs(dj - zj) < tolerance
+        kept = np.full_like(depth, np.nan)
+        keep = agree >= min_agreeing
+        kept[rows[keep], cols[keep]] = depth[rows[keep], cols[keep]]
+        out.append(kept)
+    return out
 
 
 def _depth_range(cams, grid):

@@ -1,5 +1,11 @@
-"""Photo reconstruction (``make bench-recon``), beside the targets of issue 4.
+"""Photo reconstruction (``make bench-recon``).
 
+(0) The booth family: six procedural clay figures of different builds (core.procedural.CLAY_FAMILY:
+plain clay with faint noise, one painted, one with dark paint; each with a mouth, eye sockets and a
+pocket no silhouette shows) photographed on a turntable in a white booth by Cycles (soft shadows,
+exposure and white balance drifting): per figure the hull, the stereo and the hull carved from the
+figure's exact silhouettes, Chamfer and F@0.3 % above the ground, the junk share of the area and
+the time (renders cached in .cache/renders).
 (1) The clay figure (open mouth, eye sockets, belly pocket: hollows no silhouette shows), rendered
 by Blender from two rings of 18 cameras at 1024x768: Chamfer distance and F-score at 0.3 % of the
 diagonal against the true mesh, in Free and Turntable capture (cameras solved from the photos; the
@@ -34,7 +40,9 @@ from core.meshcheck import bounding_box_diagonal  # noqa: E402
 from core.metrics import compare_surfaces, middlebury_box, middlebury_view_ious, surface_samples  # noqa: E402
 from core.procedural import clay_character  # noqa: E402
 from core.reconstruct import ReconstructionOptions, reconstruct  # noqa: E402
+from booth_scene import booth_photos, exact_masks  # noqa: E402
 from turntable_scene import render_turntable, ring_cameras  # noqa: E402
+from core.procedural import CLAY_FAMILY, clay_figure  # noqa: E402
 
 SHARED = ROOT.parent / "shared" / "data" / "middlebury"
 
@@ -84,6 +92,41 @@ def synthetic(width, height, rings):
     return rows
 
 
+def score_figure(result_vertices, result_faces, V, F):
+    """Chamfer and F@0.3 % of the part above the ground (1 % of the diagonal up: the ground cut
+    closes the soles), and the junk: the share of the result's area 0.9 % or more off the figure."""
+    diagonal = bounding_box_diagonal(V)
+    score = compare_surfaces(result_vertices, result_faces, V, F, 0.003 * diagonal, above=0.01 * diagonal)
+    return 100 * score.chamfer / diagonal, score.f_score, 100 * score.junk
+
+
+def booth_family(width, height, rings, figures=CLAY_FAMILY, modes=("CALIBRATED",), seed=0):
+    """Each figure of the family photographed in the booth: per mode the hull and the stereo, beside
+    the hull carved from the exact silhouettes of the same photos."""
+    print(f"(0) booth family: {len(figures)} figures, {sum(n for _, n in rings)} photos at {width}x{height}, "
+          "Cycles; Chamfer % / F@0.3 % above the ground, junk % of the area")
+    print(f"{'figure':24s} {'mode':11s} {'method':12s} {'Chamfer %':>9s} {'F@0.3%':>7s} {'junk %':>7s} {'time s':>7s}")
+    rows = []
+    for build, surface in figures:
+        V, F, colours = clay_figure(build, surface, seed)
+        cameras = booth_photos(V, F, colours, width, height, rings, seed=seed)
+        paths = [c["path"] for c in cameras]
+        name = f"{build}/{surface}"
+        runs = [("CALIBRATED", "exact hull", dict(stereo=False), exact_masks(cameras))]
+        runs += [(mode, method, dict(stereo=method == "stereo"), None)
+                 for mode in modes for method in ("visual hull", "stereo")]
+        for mode, method, settings, masks in runs:
+            options = ReconstructionOptions(mode=mode, photos_per_turn=rings[0][1], **settings)
+            start = time.perf_counter()
+            result = reconstruct(paths, cameras if mode == "CALIBRATED" else None, options, masks=masks)
+            elapsed = time.perf_counter() - start
+            X = result.vertices if mode == "CALIBRATED" else into_truth_frame(result, cameras, V, F)
+            chamfer, f, junk = score_figure(X, result.faces, V, F)
+            print(f"{name:24s} {mode:11s} {method:12s} {chamfer:9.3f} {f:7.3f} {junk:7.2f} {elapsed:7.1f}", flush=True)
+            rows.append((name, mode, method, chamfer, f, junk, elapsed))
+    return rows
+
+
 def middlebury():
     print("(2) Middlebury rings with their cameras: odd views in, silhouettes of the even views")
     print(f"{'set':18s} {'method':12s} {'IoU mean':>8s} {'IoU min':>8s} {'time s':>7s}")
@@ -129,6 +172,11 @@ if __name__ == "__main__":
         sys.stdout.flush()
         os._exit(0)
     quick = "--quick" in sys.argv
+    family = booth_family(*((480, 360) if quick else (1024, 768)), rings=((15.0, 12), (40.0, 12)) if quick
+                          else ((15.0, 18), (40.0, 18)))
+    worse = [(name, mode) for name, mode, method, chamfer, *_ in family if method == "stereo"
+             and chamfer > 1.0001 * next(c for n, m, me, c, *_ in family if (n, m, me) == (name, mode, "visual hull"))]
+    print(f"target: stereo's Chamfer <= the hull's on every figure -> {'met' if not worse else f'MISSED on {worse}'}")
     rows = synthetic(*((512, 384) if quick else (1024, 768)), rings=((12.0, 18), (38.0, 18)))
     for mode in ("FREE", "TURNTABLE"):
         chamfer, f, elapsed = rows[mode, True]

@@ -111,3 +111,38 @@ def test_cancel_stops_inside_pycolmaps_feature_extraction(tmp_path):
     print(f"stopped {stopped - moments['asked']:.2f} s after the request, {stopped - moments['extracting']:.2f} s "
           f"into an extraction that takes {extraction:.1f} s")
     assert stopped - moments["extracting"] < 0.6 * extraction
+
+
+def test_the_calibration_check_tells_too_little_texture_from_a_calibration_that_does_not_fit(tmp_path):
+    import pycolmap
+
+    from core.metrics import mesh_mask
+    from core.reconstruct import _Steps, triangulate_given_cameras
+
+    def check(cameras):
+        steps = _Steps(None, False)
+        steps.begin("cameras", "Checking")
+        return triangulate_given_cameras(cameras, ReconstructionOptions(mode="CALIBRATED"), steps)
+
+    temple = [dict(c, width=640, height=480) for c in middlebury_ring("templeSparseRing", "templeSR_par.txt")[0::2]]
+    fits = check(temple)
+    assert fits.verdict is None and fits.points >= 10 and fits.reprojection_error < 1.0
+    # the photos in another order than their cameras: textured photos, so the check can tell
+    shuffled = [dict(c, path=temple[(i + 3) % len(temple)]["path"]) for i, c in enumerate(temple)]
+    wrong = check(shuffled)
+    assert wrong.matches >= wrong.MIN_MATCHES and "does not fit" in wrong.verdict
+    # a flat-painted ball on a plain backdrop: nothing to match but its outline
+    V = np.array([[0, 0.08, 0]]) + 0.04 * np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]])
+    F = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]])
+    plain = []
+    for i, camera in enumerate(temple):
+        photo = np.full((480, 640, 3), 40, dtype=np.uint8)
+        ball = mesh_mask(V, F, camera)
+        assert ball.mean() > 0.01  # in view
+        photo[ball] = (180, 120, 90)
+        path = tmp_path / f"ball{i}.png"
+        pycolmap.Bitmap.from_array(photo).write(str(path))
+        plain.append(dict(camera, path=str(path)))
+    untextured = check(plain)
+    assert untextured.matches < untextured.MIN_MATCHES and "too little texture" in untextured.verdict
+    print(f"fits {fits}; shuffled {wrong}; plain {untextured}")

@@ -88,3 +88,23 @@ def test_a_baked_texture_keeps_the_paint_that_vertex_colours_blur(clay_photos):
     vertex_error = np.abs(from_vertices - truth).mean()
     print(f"{size}x{size} texture: mean colour error {texture_error:.4f}; vertex colours {vertex_error:.4f}")
     assert texture_error < 0.6 * vertex_error and texture_error < 0.03
+
+
+def test_stereo_on_plain_clay_in_a_booth_is_never_worse_than_the_hull():
+    """A figure of one clay colour on a turntable in a white booth (Cycles): its shading alone
+    matches at many depths, which the plane sweep once took for hollows (stereo 0.87 % against the
+    hull's 0.31 %, most of the mesh carved inside the figure)."""
+    from bench_recon import score_figure
+    from booth_scene import booth_photos
+    from core.procedural import clay_figure
+
+    V, F, colours = clay_figure("biped", "plain", seed=0)
+    cameras = booth_photos(V, F, colours, 480, 360, rings=((15.0, 8), (40.0, 8)), samples=12)
+    paths = [c["path"] for c in cameras]
+    scores = {}
+    for stereo in (False, True):
+        result = reconstruct(paths, cameras, ReconstructionOptions(mode="CALIBRATED", stereo=stereo))
+        scores[stereo] = score_figure(result.vertices, result.faces, V, F)
+    (hull, hull_f, _), (stereo, stereo_f, _) = scores[False], scores[True]
+    print(f"plain clay in the booth: hull {hull:.3f} % F {hull_f:.3f}; stereo {stereo:.3f} % F {stereo_f:.3f}")
+    assert stereo <= 1.02 * hull and stereo_f >= hull_f - 0.01
