@@ -34,8 +34,8 @@ extension: $(VENV52)/.installed
 
 # The whole suite against Blender 5.2 (Python 3.13) and Blender 4.5 (Python 3.11).
 test: setup extension
-	$(VENV52)/bin/python -m pytest -q $(PYTEST_ARGS) tests
-	$(VENV45)/bin/python -m pytest -q $(PYTEST_ARGS) tests
+	$(VENV52)/bin/python -m pytest -q --durations=15 $(PYTEST_ARGS) tests
+	$(VENV45)/bin/python -m pytest -q --durations=15 $(PYTEST_ARGS) tests
 
 # The main job, headless, on the built-in character: out/demo.blend and out/demo.png.
 demo: $(VENV52)/.installed

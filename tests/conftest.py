@@ -31,6 +31,20 @@ def cheburashka():
     return load
 
 
+def pytest_configure(config):
+    config.addinivalue_line("markers", "one_line: pure numpy/pycolmap work whose result does not depend on the "
+                                       "Blender line: run on the Blender 5.2 line (Python 3.13) only")
+
+
+def pytest_collection_modifyitems(config, items):
+    if sys.version_info >= (3, 13):
+        return
+    skip = pytest.mark.skip(reason="pure numpy/pycolmap, the same on both lines: run on the Blender 5.2 line")
+    for item in items:
+        if "one_line" in item.keywords:
+            item.add_marker(skip)
+
+
 _exit_status = 0
 
 

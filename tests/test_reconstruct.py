@@ -64,7 +64,9 @@ def novel_view_ious(name, par, stereo=True):
     return ious, result
 
 
+@pytest.mark.one_line
 def test_the_middlebury_dino_from_its_odd_views_matches_the_silhouettes_of_the_even_ones():
+    """Pure numpy, scipy and pycolmap (no Blender): run on the Blender 5.2 line only."""
     ious, result = novel_view_ious("dinoSparseRing", "dinoSR_par.txt")
     # the published calibration fits the photos: their SIFT points triangulate within a pixel
     assert result.reprojection_error < 1.0 and not result.warnings
@@ -73,7 +75,9 @@ def test_the_middlebury_dino_from_its_odd_views_matches_the_silhouettes_of_the_e
     assert ious.mean() >= 0.90 and ious.min() > 0.83
 
 
+@pytest.mark.one_line
 def test_stereo_on_the_sparse_temple_ring_keeps_what_the_hull_has():
+    """Pure numpy, scipy and pycolmap (no Blender): run on the Blender 5.2 line only."""
     hull, _ = novel_view_ious("templeSparseRing", "templeSR_par.txt", stereo=False)
     stereo, _ = novel_view_ious("templeSparseRing", "templeSR_par.txt")
     # measured: hull 0.922, stereo 0.922; when any one depth map could carve, stereo's mismatches
