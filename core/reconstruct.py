@@ -40,8 +40,9 @@ class ReconstructionOptions:
     silhouette_threshold: float = 0.12  # colour distance to the backdrop, 0..1
     hull_resolution: int = 160        # voxels along the longest side of the figure's box
     # share of the views that may disagree on a hull point (_hull_values): 1/12 makes more photos
-    # only help on the Middlebury rings, but keeps the flat junk beside the feet of a figure on a
-    # turntable (few views carve it), so it waits for the ground's removal; 0: every view carves
+    # only help on the Middlebury rings, but widens the clay figure's hull a little and keeps the
+    # flat junk beside the feet of a figure on a turntable (few views carve it there), so it waits
+    # for the ground's removal; 0: every view carves
     hull_dissent: float = 0.0
     stereo: bool = True               # False: the visual hull alone
     stereo_scale: int = 2             # depth maps at 1/stereo_scale of the photo size
@@ -185,10 +186,11 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
         for i in range(len(cams)):
             steps.report(i / len(cams), f"Depth map {i + 1} of {len(cams)}")
             depths.append(plane_sweep_depth(i, cams, images, masks, grid, hull, options))
-    if options.stereo:
-        steps.begin("fusion", "Fusing the depth maps")
+        # COLMAP's maps are checked for geometric consistency by PatchMatch itself; the sweep's here
         depths = consistent_depths(cams, depths, options.stereo_scale, 1.5 * grid.spacing, options.min_agreeing,
                                    options.neighbours)
+    if options.stereo:
+        steps.begin("fusion", "Fusing the depth maps")
         field_ = fuse_depths(grid, field_, cams, depths, options.stereo_scale)
     steps.begin("surface", "Building the surface")
     V, F = surface_from_field(grid, field_, options.poisson_depth)
