@@ -141,21 +141,23 @@ class SurfaceComparison:
     recall: float       # share of the truth's samples within ``threshold`` of the result
     f_score: float
     threshold: float
-    junk: float = 0.0   # share of the result's area (samples) farther than 3 ``threshold`` from the truth
+    junk: float = 0.0   # share of the result's area near the ground but 3 ``threshold`` or more off the figure
 
 
-def compare_surfaces(vertices, faces, true_vertices, true_faces, threshold, samples=250_000, seed=0, above=None):
+def compare_surfaces(vertices, faces, true_vertices, true_faces, threshold, samples=250_000, seed=0, above=None,
+                     ground_band=None):
     """Chamfer distance and F-score of a reconstruction against the true surface, from
     ``samples`` area-uniform points on each (so the truth against itself is not exactly 0).
     ``above``: only the parts of both above the height z = ``above`` count (a figure standing on
-    the ground: the ground and the soles are not the figure's shape), except in ``junk``, which
-    counts all of the result (ground, shadow and floaters left in it)."""
+    the ground: the ground and the soles are not the figure's shape). ``junk`` (with
+    ``ground_band``): the share of the result's area below z = ``ground_band`` and 3 ``threshold``
+    or more off the figure: the turntable and the shadows on it, taken for figure."""
     from scipy.spatial import cKDTree
 
     mine = surface_samples(vertices, faces, samples, seed)
     truth = surface_samples(true_vertices, true_faces, samples, seed + 1)
     to_truth = cKDTree(truth).query(mine, workers=-1)[0]
-    junk = float((to_truth > 3 * threshold).mean())
+    junk = float(((to_truth > 3 * threshold) & (mine[:, 2] < ground_band)).mean()) if ground_band is not None else 0.0
     if above is not None:
         to_truth = to_truth[mine[:, 2] > above]
         mine, truth = mine[mine[:, 2] > above], truth[truth[:, 2] > above]

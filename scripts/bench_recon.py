@@ -11,10 +11,10 @@ by Blender from two rings of 18 cameras at 1024x768: Chamfer distance and F-scor
 diagonal against the true mesh, in Free and Turntable capture (cameras solved from the photos; the
 result is brought into the truth's frame by the similarity between solved and true camera centres,
 then a few scaled ICP steps) and with the true cameras, each beside the visual hull alone.
-(2) Middlebury dinoSparseRing and templeSparseRing with their cameras: reconstruct from the odd
-views, project the mesh into the even (unseen) views and compare with their silhouettes (the
+(2) Middlebury dinoSparseRing and templeSparseRing with their cameras: reconstruct from 8, 12 and
+16 of the photos, project the mesh into all 16 views and compare with their silhouettes (the
 dataset's threshold of 0.19, closed by 10 px, inside its published bounding box: see
-core.metrics.middlebury_silhouette).
+core.metrics.middlebury_silhouette): more photos must not make it worse.
 
 (3) with --memory, alone: peak memory of a Turntable reconstruction from 60 photos at 2 MP.
 
@@ -94,9 +94,11 @@ def synthetic(width, height, rings):
 
 def score_figure(result_vertices, result_faces, V, F):
     """Chamfer and F@0.3 % of the part above the ground (1 % of the diagonal up: the ground cut
-    closes the soles), and the junk: the share of the result's area 0.9 % or more off the figure."""
+    closes the soles), and the junk: the share of the result's area within 5 % of the diagonal of
+    the ground and 0.9 % or more off the figure (the turntable and its shadows)."""
     diagonal = bounding_box_diagonal(V)
-    score = compare_surfaces(result_vertices, result_faces, V, F, 0.003 * diagonal, above=0.01 * diagonal)
+    score = compare_surfaces(result_vertices, result_faces, V, F, 0.003 * diagonal, above=0.01 * diagonal,
+                             ground_band=0.05 * diagonal)
     return 100 * score.chamfer / diagonal, score.f_score, 100 * score.junk
 
 
@@ -128,24 +130,28 @@ def booth_family(width, height, rings, figures=CLAY_FAMILY, modes=("CALIBRATED",
 
 
 def middlebury():
-    print("(2) Middlebury rings with their cameras: odd views in, silhouettes of the even views")
-    print(f"{'set':18s} {'method':12s} {'IoU mean':>8s} {'IoU min':>8s} {'time s':>7s}")
+    print("(2) Middlebury rings with their cameras: 8, 12 and 16 photos in (evenly spread), the mesh's "
+          "silhouette IoU in all 16 views")
+    print(f"{'set':18s} {'photos':>6s} {'method':18s} {'IoU mean':>8s} {'IoU min':>8s} {'time s':>7s}")
     for name, par in (("dinoSparseRing", "dinoSR_par.txt"), ("templeSparseRing", "templeSR_par.txt")):
         if not (SHARED / name).exists():
             print(f"{name}: ../shared/data missing")
             continue
         cameras = read_middlebury_cameras(SHARED / name / par)
         box = middlebury_box(SHARED / name / "README.txt")
-        seen, unseen = cameras[0::2], cameras[1::2]  # views 1, 3, 5 ... in; 2, 4, 6 ... held out
-        for stereo in (False, True):
-            start = time.perf_counter()
-            options = ReconstructionOptions(mode="CALIBRATED", stereo=stereo, silhouette_threshold=0.19)
-            result = reconstruct([c["path"] for c in seen], seen, options)
-            elapsed = time.perf_counter() - start
-            Vc, Fc, _ = clean_mesh(result.vertices, result.faces, 5000)
-            ious = middlebury_view_ious(Vc, Fc, unseen, box)
-            print(f"{name:18s} {'stereo' if stereo else 'visual hull':12s} {np.mean(ious):8.4f} {np.min(ious):8.4f} "
-                  f"{elapsed:7.1f}", flush=True)
+        for count in (8, 12, 16):
+            seen = [cameras[i] for i in np.round(np.linspace(0, len(cameras), count, endpoint=False)).astype(int)]
+            for method, settings in (("visual hull", dict(stereo=False)),
+                                     ("hull, consensus", dict(stereo=False, hull_dissent=1 / 12)),
+                                     ("stereo", dict(stereo=True))):
+                start = time.perf_counter()
+                options = ReconstructionOptions(mode="CALIBRATED", silhouette_threshold=0.19, **settings)
+                result = reconstruct([c["path"] for c in seen], seen, options)
+                elapsed = time.perf_counter() - start
+                Vc, Fc, _ = clean_mesh(result.vertices, result.faces, 5000)
+                ious = middlebury_view_ious(Vc, Fc, cameras, box)
+                print(f"{name:18s} {count:6d} {method:18s} {np.mean(ious):8.4f} {np.min(ious):8.4f} {elapsed:7.1f}",
+                      flush=True)
 
 
 def memory(count=60, width=1632, height=1224):

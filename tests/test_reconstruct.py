@@ -150,3 +150,39 @@ def test_the_calibration_check_tells_too_little_texture_from_a_calibration_that_
     untextured = check(plain)
     assert untextured.matches < untextured.MIN_MATCHES and "too little texture" in untextured.verdict
     print(f"fits {fits}; shuffled {wrong}; plain {untextured}")
+
+
+def test_a_consensus_hull_keeps_what_one_bad_silhouette_cuts_away():
+    import igl
+
+    from core.metrics import mesh_mask
+    from core.reconstruct import figure_grid, hull_field
+
+    V, F = igl.read_triangle_mesh(str(require_shared("cheburashka", "cheburashka_rest.obj")))
+    V = V - V.mean(axis=0)
+    cameras = []
+    for k in range(24):  # one ring around the figure, 15 degrees apart
+        a = 2 * np.pi * k / 24
+        eye = 3.0 * np.array([np.sin(a), -np.cos(a), 0.35])
+        forward = -eye / np.linalg.norm(eye)
+        right = np.cross(forward, [0, 0, 1.0])
+        right /= np.linalg.norm(right)
+        R = np.stack([right, np.cross(forward, right), forward])
+        K = np.array([[300.0, 0, 160], [0, 300.0, 120], [0, 0, 1]])
+        cameras.append({"K": K, "R": R, "t": -R @ eye, "width": 320, "height": 240})
+    masks = [mesh_mask(V, F, c) for c in cameras]
+    bad = [m.copy() for m in masks]
+    bad[5][:, :160] = False  # one photo misses half the figure (a dark side on a dark backdrop)
+
+    def volume(masks, dissent):
+        grid = figure_grid(cameras, masks, 64, dissent)
+        return (hull_field(grid, cameras, masks, dissent) < 0).sum() * grid.spacing ** 3
+
+    true_hull = volume(masks, 0.0)
+    strict, consensus, price = volume(bad, 0.0), volume(bad, 1 / 12), volume(masks, 1 / 12)
+    print(f"hull volume: exact silhouettes {true_hull:.4f} ({price:.4f} with consensus), one bad photo "
+          f"{strict:.4f}, with consensus {consensus:.4f}")
+    assert strict < 0.8 * true_hull       # every view carves: the bad photo cuts half the figure away
+    assert consensus > 0.97 * true_hull   # two of 24 may disagree: nothing is cut
+    # its price: what only one or two views carve stays (measured 12 % more volume at 64 voxels)
+    assert consensus < 1.2 * true_hull and abs(consensus - price) < 0.03 * true_hull
