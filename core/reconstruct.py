@@ -1,6 +1,7 @@
 """Photos of one key pose to a coloured, closed mesh, on the CPU.
 
-1. Cameras: given, or solved by pycolmap (SIFT, matching, incremental mapping).
+1. Cameras: given, or solved by pycolmap (SIFT, matching, incremental mapping); on a turntable
+   whose figure is too plain to match, from the equal steps and the silhouettes (core.turntable).
 2. Silhouettes against the plain backdrop (colour distance to the border's colour).
 3. A visual hull as a signed field on a voxel grid (sub-voxel: the silhouettes' distance
    transforms are sampled, not their masks).
@@ -152,6 +153,24 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
             known_masks = {p: silhouette(read_photo(p), options.silhouette_threshold) for p in paths}
         cams, reprojection = solve_cameras(paths, photos, options, steps,
                                            [known_masks[p] for p in paths] if known_masks else None)
+        if options.mode == "TURNTABLE" and len(cams) < 0.7 * len(paths):
+            # plain clay gives SIFT too little to match: the turntable's equal steps and the silhouettes do
+            from .turntable import turntable_cameras
+
+            solved = len(cams)
+            fit = turntable_cameras([known_masks[p] for p in paths], options.photos_per_turn, photos.focal_px,
+                                    lambda f: steps.poll(0.6 + 0.4 * f, "Fitting the turntable's cameras to the "
+                                                                        "silhouettes"))
+            cams = [dict(c, path=p) for c, p in zip(fit.cameras, paths)]
+            reprojection = float("nan")
+            warnings.append(f"Too few features matched between the photos ({solved} of {len(paths)} cameras "
+                            "solved from them): the cameras come from the turntable's equal steps, fitted to the silhouettes "
+                            f"({100 * fit.coherence:.0f} % of the silhouettes explained).")
+        elif not cams:
+            raise EStopError(
+                "No camera could be solved from the photos: the figure needs more texture (paint marks or stickers "
+                "on its base), more overlap between neighbouring photos, or use Turntable mode with the photos per "
+                "turn (cameras from the turntable's equal steps), or give a calibration (Calibrated mode).")
         cams = upright_cameras(cams)
     registered = len(cams)
     if registered < 0.7 * len(paths):
@@ -318,9 +337,7 @@ def solve_cameras(paths, photos, options, steps, masks=None):
         models = pycolmap.incremental_mapping(database, folder, os.path.join(workspace, "sparse"), options=mapping,
                                               next_image_callback=next_image, cancellation_token=token)
     if not models:
-        raise EStopError(
-            "No camera could be solved from the photos: the figure needs more texture (paint marks or stickers "
-            "on its base), more overlap between neighbouring photos, or give a calibration (Calibrated mode).")
+        return [], float("inf")
     model = max(models.values(), key=lambda m: m.num_reg_images())
     by_name = {name: path for name, path in zip(names, paths)}
     cams = []

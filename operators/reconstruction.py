@@ -1,5 +1,6 @@
 """Key-pose photos to meshes: import the photos, preview the silhouette, reconstruct."""
 
+import math
 import os
 
 import bpy
@@ -168,8 +169,9 @@ def write_reconstruction(operator, context, pose_name, result):
         obj = bpy.data.objects.new(f"{pose_name} scan", mesh)
         scene.collection.objects.link(obj)
         pose.object = obj
-    state.last_reconstruction = (f"{pose_name}: {result.registered}/{result.total} photos with cameras, "
-                                 f"reprojection {result.reprojection_error:.2f} px, "
+    check = (f"reprojection {result.reprojection_error:.2f} px" if math.isfinite(result.reprojection_error)
+             else "cameras from the turntable's steps")
+    state.last_reconstruction = (f"{pose_name}: {result.registered}/{result.total} photos with cameras, {check}, "
                                  f"{len(result.faces):,} faces, {result.timings.get('total', 0):.0f} s")
     for warning in result.warnings:
         operator.report({'WARNING'}, warning)

@@ -108,3 +108,29 @@ def test_stereo_on_plain_clay_in_a_booth_is_never_worse_than_the_hull():
     (hull, hull_f, _), (stereo, stereo_f, _) = scores[False], scores[True]
     print(f"plain clay in the booth: hull {hull:.3f} % F {hull_f:.3f}; stereo {stereo:.3f} % F {stereo_f:.3f}")
     assert stereo <= 1.02 * hull and stereo_f >= hull_f - 0.01
+
+
+def test_turntable_cameras_of_plain_clay_come_from_the_steps_and_the_silhouettes():
+    """The booth's plain figure (the photos of the test above): SIFT finds too little on it, so
+    Turntable mode fits rings of equal steps to the silhouettes; the hull from those cameras is
+    scored in the truth's frame (the photos fix it only up to a similarity)."""
+    from bench_recon import into_truth_frame, score_figure
+    from booth_scene import booth_photos
+    from core.procedural import clay_figure
+
+    V, F, colours = clay_figure("biped", "plain", seed=0)
+    cameras = booth_photos(V, F, colours, 480, 360, rings=((15.0, 8), (40.0, 8)), samples=12)
+    paths = [c["path"] for c in cameras]
+    given = reconstruct(paths, cameras, ReconstructionOptions(mode="CALIBRATED", stereo=False))
+    result = reconstruct(paths, None, ReconstructionOptions(mode="TURNTABLE", photos_per_turn=8, stereo=False))
+    assert result.registered == len(paths) and any("turntable's equal steps" in w for w in result.warnings)
+    truth = {c["path"]: c for c in cameras}
+    solved = camera_centres(result.cameras)
+    s, R, t = igl.procrustes(solved, camera_centres([truth[c["path"]] for c in result.cameras]), True, False)
+    error = np.linalg.norm(s * solved @ R + t - camera_centres([truth[c["path"]] for c in result.cameras]), axis=1)
+    diagonal = bounding_box_diagonal(V)
+    calibrated, _, _ = score_figure(given.vertices, given.faces, V, F)
+    turntable, _, _ = score_figure(into_truth_frame(result, cameras, V, F), result.faces, V, F)
+    print(f"turntable cameras {100 * error.mean() / diagonal:.2f} % of the diagonal off (worst "
+          f"{100 * error.max() / diagonal:.2f} %); hull {turntable:.3f} % against {calibrated:.3f} % calibrated")
+    assert error.max() < 0.02 * diagonal and turntable <= 1.1 * calibrated

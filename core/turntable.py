@@ -1,0 +1,148 @@
+"""Cameras of a turntable capture from the silhouettes alone, for figures too plain to match.
+
+A booth turns the figure by equal steps before cameras that stand still, aimed at the turntable's
+axis: in the figure's frame, the photos of one camera height lie on a ring, ``photos_per_turn``
+equal steps apart. What is left to find is a few numbers per ring (its elevation, and for the
+rings after the first their distance, aim height and the azimuth they start at), the direction of
+the turn and, without EXIF, the focal length. They are found by silhouette coherence: with the
+right cameras every silhouette pixel's ray meets the visual hull the silhouettes carve; with wrong
+ones the hull shrinks and rays miss it. The first ring fixes the frame: the axis is +Z, its camera
+0 looks along +Y from distance 1 at the origin.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import EStopError
+
+
+@dataclass
+class TurntableFit:
+    cameras: list        # dicts K, R, t, width, height, in photo order
+    coherence: float     # share of silhouette pixels whose rays meet the hull (1: all explained)
+    elevations: list     # degrees, per ring
+    focal_px: float
+    direction: int       # +1: the figure turns clockwise seen from above (the cameras anticlockwise)
+
+
+def look_at_camera(eye, target, focal_px, width, height):
+    eye, target = np.asarray(eye, dtype=np.float64), np.asarray(target, dtype=np.float64)
+    forward = (target - eye) / np.linalg.norm(target - eye)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    R = np.stack([right, np.cross(forward, right), forward])
+    K = np.array([[focal_px, 0.0, width / 2], [0.0, focal_px, height / 2], [0.0, 0.0, 1.0]])
+    return {"K": K, "R": R, "t": -R @ eye, "width": width, "height": height}
+
+
+def ring_of_cameras(count, elevation, distance, height, start, direction, focal_px, width, height_px):
+    """``count`` cameras equally spaced on a ring about the Z axis, each aimed at (0, 0, height)."""
+    e = np.radians(elevation)
+    cameras = []
+    for k in range(count):
+        a = start + direction * 2 * np.pi * k / count
+        eye = [distance * np.cos(e) * np.sin(a), -distance * np.cos(e) * np.cos(a), height + distance * np.sin(e)]
+        cameras.append(look_at_camera(eye, (0.0, 0.0, height), focal_px, width, height_px))
+    return cameras
+
+
+class _Coherence:
+    """Silhouette coherence of candidate cameras: a coarse hull on a box about the origin, and the
+    share of sampled silhouette pixels (the same ones for every candidate) whose rays meet it."""
+
+    def __init__(self, masks, rays=300, voxels=40, seed=0):
+        from .reconstruct import _signed_pixel_distance
+
+        rng = np.random.default_rng(seed)
+        self.masks = masks
+        self.distances = [_signed_pixel_distance(m) for m in masks]
+        self.pixels = []
+        for mask in masks:
+            rows, cols = np.nonzero(mask)
+            pick = rng.integers(0, len(rows), rays)
+            self.pixels.append(np.stack([cols[pick] + 0.5, rows[pick] + 0.5, np.ones(rays)], axis=1))
+        self.voxels = voxels
+
+    def __call__(self, cameras, views):
+        from .reconstruct import VoxelGrid, _centre, _hull_values
+
+        views = list(views)
+        cams = [cameras[i] for i in views]
+        reach = max(np.linalg.norm(_centre(c)) for c in cams)
+        half = reach * 0.5 * max(cams[0]["width"], cams[0]["height"]) / min(c["K"][0, 0] for c in cams)
+        spacing = 2 * half / (self.voxels - 1)
+        grid = VoxelGrid(np.full(3, -half), spacing, (self.voxels,) * 3)
+        hull = _hull_values(grid.points(), cams, [self.distances[i] for i in views])
+        hull = np.minimum(hull, 10 * spacing)
+        depths = np.linspace(0.0, reach + 2 * half, 96)[1:]
+        hits = []
+        for i, cam in zip(views, cams):
+            rays = self.pixels[i] @ np.linalg.inv(cam["K"]).T @ cam["R"]
+            X = _centre(cam) + rays[:, None, :] * depths[None, :, None]
+            inside = grid.sample(hull, X.reshape(-1, 3)).reshape(len(rays), -1) < 0
+            hits.append(inside.any(axis=1).mean())
+        return float(np.mean(hits))
+
+
+def turntable_cameras(masks, photos_per_turn, focal_px=None, progress=None):
+    """A ``TurntableFit`` for the silhouettes ``masks`` (boolean, in photo order, one ring after
+    another) of a turntable turned by ``photos_per_turn`` equal steps per ring; ``focal_px`` from
+    EXIF when known. ``progress(fraction)`` returning False cancels (EStopError)."""
+    from scipy.optimize import minimize
+
+    count = len(masks)
+    per_turn = photos_per_turn or count
+    if per_turn < 3 or count % per_turn:
+        raise EStopError(f"{count} photos do not make whole turns of {per_turn}: give the photos per turn "
+                         "(the same for every camera height), or use Free capture.")
+    rings = count // per_turn
+    height, width = masks[0].shape
+    score = _Coherence(masks)
+    report = progress or (lambda fraction: True)
+
+    def check(fraction):
+        if report(fraction) is False:
+            raise EStopError("Reconstruction cancelled.")
+
+    # the first ring: elevation, turn direction and (without EXIF) focal length, coarse to fine
+    first = range(per_turn)
+    focals = [focal_px] if focal_px else list(width * np.geomspace(0.7, 4.0, 9))
+
+    def first_ring(elevation, focal, direction):
+        return ring_of_cameras(per_turn, elevation, 1.0, 0.0, 0.0, direction, focal, width, height)
+
+    trials = [(score(first_ring(e, f, s), first), e, f, s)
+              for s in (1, -1) for f in focals for e in range(0, 81, 8)]
+    check(0.3)
+    _, e0, f0, direction = max(trials)
+
+    def cost_first(x):
+        return -score(first_ring(x[0], f0 * np.exp(x[1]), direction), first)
+
+    found = minimize(cost_first, [e0, 0.0], method="Nelder-Mead",
+                     options={"initial_simplex": [[e0, 0.0], [e0 + 4, 0.0], [e0, 0.15 if not focal_px else 0.0]],
+                              "maxiter": 40, "xatol": 0.2, "fatol": 1e-4})
+    e0, focal = float(found.x[0]), f0 * float(np.exp(found.x[1])) if not focal_px else focal_px
+    cameras = first_ring(e0, focal, direction)
+    elevations = [e0]
+    for r in range(1, rings):  # each further ring against the rings before it
+        check(0.3 + 0.7 * r / rings)
+        views = range((r + 1) * per_turn)
+
+        def ring_r(x):
+            return ring_of_cameras(per_turn, x[0], np.exp(x[1]), x[2], x[3], direction, focal, width, height)
+
+        def cost(x):
+            return -score(cameras + ring_r(x), views)
+
+        starts = [[e, 0.0, 0.0, a] for e in range(0, 81, 10) for a in (0.0, np.pi / per_turn)]
+        best = min(starts, key=cost)
+        found = minimize(cost, best, method="Nelder-Mead",
+                         options={"initial_simplex": [best] + [list(np.add(best, step)) for step in
+                                                               np.diag([5.0, 0.1, 0.05, 0.1])],
+                                  "maxiter": 120, "xatol": 1e-3, "fatol": 1e-4})
+        cameras += ring_r(found.x)
+        elevations.append(float(found.x[0]))
+    check(1.0)
+    return TurntableFit(cameras, score(cameras, range(count)), elevations, float(focal), direction)
