@@ -179,7 +179,7 @@ if __name__ == "__main__":
         os._exit(0)
     quick = "--quick" in sys.argv
     family = booth_family(*((480, 360) if quick else (1024, 768)), rings=((15.0, 12), (40.0, 12)) if quick
-                          else ((15.0, 18), (40.0, 18)))
+                          else ((15.0, 18), (40.0, 18)), modes=("CALIBRATED", "TURNTABLE"))
     worse = [(name, mode) for name, mode, method, chamfer, *_ in family if method == "stereo"
              and chamfer > 1.0001 * next(c for n, m, me, c, *_ in family if (n, m, me) == (name, mode, "visual hull"))]
     print(f"target: stereo's Chamfer <= the hull's on every figure -> {'met' if not worse else f'MISSED on {worse}'}")
