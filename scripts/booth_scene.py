@@ -37,8 +37,7 @@ def booth_cameras(V, width, height, rings=((15.0, 18), (40.0, 18))):
     focal = 1.25 * width
     extent = max(hi[2] - lo[2], np.linalg.norm((hi - lo)[:2]))
     distance = extent / (0.8 * height / focal)
-    target = (0.0, 0.0, 0.45 * hi[2])  # on the turntable's axis
-    return ring_cameras(width, height, rings=rings, distance=distance, focal_px=focal, target=target)
+    return ring_cameras(width, height, rings=rings, distance=distance, focal_px=focal, aim_height=0.45 * hi[2])
 
 
 def booth_photos(V, F, colours, width=640, height=480, rings=((15.0, 18), (40.0, 18)), backdrop="white",

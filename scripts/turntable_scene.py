@@ -6,38 +6,29 @@ backdrop, and the exact cameras in the reconstruction's own form (x_cam = R X + 
 """
 
 import os
+import sys
 
 import bpy
 import numpy as np
 from mathutils import Matrix
 
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+from core.turntable import ring_of_cameras  # noqa: E402
+
 BACKDROP = (0.62, 0.66, 0.70)
 
 
-def ring_cameras(width, height, rings=((12.0, 18), (38.0, 18)), distance=3.4, focal_px=None, target=(0, 0, 0.2)):
-    """K, R, t of cameras on rings (elevation in degrees, count) looking at ``target`` (z up)."""
+def ring_cameras(width, height, rings=((12.0, 18), (38.0, 18)), distance=3.4, focal_px=None, aim_height=0.2):
+    """K, R, t of cameras on rings (elevation in degrees, count) about the z axis (up), looking at
+    the point ``aim_height`` up it."""
     f = focal_px or 1.25 * width
-    K = np.array([[f, 0, width / 2], [0, f, height / 2], [0, 0, 1]])
-    target = np.asarray(target, float)
-    cameras = []
-    for elevation, count in rings:
-        for k in range(count):
-            azimuth = 2 * np.pi * k / count
-            e = np.radians(elevation)
-            eye = target + distance * np.array([np.cos(e) * np.sin(azimuth), -np.cos(e) * np.cos(azimuth), np.sin(e)])
-            forward = (target - eye) / np.linalg.norm(target - eye)
-            right = np.cross(forward, [0, 0, 1.0])
-            right /= np.linalg.norm(right)
-            R = np.stack([right, np.cross(forward, right), forward])
-            cameras.append({"K": K.copy(), "R": R, "t": -R @ eye, "width": width, "height": height})
-    return cameras
+    return [camera for elevation, count in rings
+            for camera in ring_of_cameras(count, elevation, distance, aim_height, 0.0, 1, f, width, height)]
 
 
 def render_turntable(folder, V, F, colours, cameras):
     """Renders ``(V, F)`` painted with per-vertex ``colours`` from each camera into ``folder``;
     returns the cameras with their photo ``path`` filled in."""
-    import sys
-    sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
     from core.camera import blender_camera
 
     os.makedirs(folder, exist_ok=True)
