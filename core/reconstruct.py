@@ -51,9 +51,9 @@ class ReconstructionOptions:
     hollow_depth: float = 0.15        # deepest hollow searched, as a fraction of the box diagonal
     neighbours: int = 4
     min_ncc: float = 0.8               # weaker matches are left to the hull
-    min_margin: float = 0.05           # how much the best depth's score must beat any depth away from it
+    min_margin: float = 0.1            # how much the best depth's score must beat any depth away from it
     min_texture: float = 0.01          # grey-level spread (0..1) a window needs to be matched at all
-    min_agreeing: int = 1              # other depth maps that must agree with a depth (geometric consistency)
+    min_agreeing: int = 2              # other depth maps that must agree with a depth (geometric consistency)
     poisson_depth: int = 9
     max_features: int = 8192
     workspace: str = ""               # where pycolmap's database goes; empty: a temporary folder
@@ -166,6 +166,10 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
             warnings.append(f"Too few features matched between the photos ({solved} of {len(paths)} cameras "
                             "solved from them): the cameras come from the turntable's equal steps, fitted to the silhouettes "
                             f"({100 * fit.coherence:.0f} % of the silhouettes explained).")
+            if fit.coherence < 0.85:  # right rings explain 90 % and more at the fit's coarse hull
+                warnings.append("The silhouettes fit no turntable ring well, so these cameras are unreliable: check "
+                                "the silhouettes (eye button; a figure close to the backdrop's colour loses parts) "
+                                "and the photos per turn, or give a calibration.")
         elif not cams:
             raise EStopError(
                 "No camera could be solved from the photos: the figure needs more texture (paint marks or stickers "

@@ -124,6 +124,7 @@ def test_turntable_cameras_of_plain_clay_come_from_the_steps_and_the_silhouettes
     given = reconstruct(paths, cameras, ReconstructionOptions(mode="CALIBRATED", stereo=False))
     result = reconstruct(paths, None, ReconstructionOptions(mode="TURNTABLE", photos_per_turn=8, stereo=False))
     assert result.registered == len(paths) and any("turntable's equal steps" in w for w in result.warnings)
+    assert not any("unreliable" in w for w in result.warnings)
     truth = {c["path"]: c for c in cameras}
     solved = camera_centres(result.cameras)
     s, R, t = igl.procrustes(solved, camera_centres([truth[c["path"]] for c in result.cameras]), True, False)
