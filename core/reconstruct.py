@@ -540,6 +540,24 @@ def _centre(cam):
     return -cam["R"].T @ cam["t"]
 
 
+def pixel_rays(cam, u, v):
+    """World directions through pixel coordinates ``u``, ``v`` (K's, from the top-left corner),
+    scaled to unit camera depth: the point at depth z is ``_centre(cam) + z * ray``."""
+    return np.stack([u, v, np.ones_like(u)], axis=1) @ np.linalg.inv(cam["K"]).T @ cam["R"]
+
+
+def _depth_at(cam, depth, X, scale):
+    """A depth map's depth (NaN where it has none or the point falls outside it) at the nearest
+    pixel to each point ``X``, and the points' own depth in that camera."""
+    u, v, z = _project(cam, X, scale)
+    h, w = depth.shape
+    iu, iv = np.rint(u).astype(np.int64), np.rint(v).astype(np.int64)
+    inside = (z > 0) & (iu >= 0) & (iv >= 0) & (iu < w) & (iv < h)
+    d = np.full(len(X), np.nan)
+    d[inside] = depth[iv[inside], iu[inside]]
+    return d, z
+
+
 def _signed_pixel_distance(mask):
     """Per pixel: distance to the silhouette's edge, positive outside, negative inside."""
     from scipy.ndimage import distance_transform_edt
@@ -673,8 +691,7 @@ def plane_sweep_depth(index, cams, images, masks, grid, hull, options):
     # rays through the centres of the chosen pixels, in K's pixel coordinates
     u = (pc + c0 + 0.5) * s
     v = (pr + r0 + 0.5) * s
-    Kinv = np.linalg.inv(cam["K"])
-    rays = np.stack([u, v, np.ones_like(u)], axis=1) @ Kinv.T @ cam["R"]  # world direction per unit depth
+    rays = pixel_rays(cam, u, v)
     C = _centre(cam)
     entry = _hull_entry(C, rays, grid, hull)
     ok = np.isfinite(entry)
@@ -734,7 +751,7 @@ def plane_sweep_depth(index, cams, images, masks, grid, hull, options):
     return depth
 
 
-def consistent_depths(cams, depths, scale, tolerance, min_agreeing=1, neighbours=4):
+def consistent_depths(cams, depths, scale, tolerance, min_agreeing=2, neighbours=4):
     """The depth maps with every depth removed that fewer than ``min_agreeing`` of the nearest
     ``neighbours`` other maps agree with (the point it makes lands within ``tolerance`` of their
     depth there): a false match is rarely made twice, from other viewpoints, at the same place."""
@@ -745,17 +762,11 @@ def consistent_depths(cams, depths, scale, tolerance, min_agreeing=1, neighbours
         if not len(rows):
             out.append(depth)
             continue
-        u, v = (cols + 0.5) * scale, (rows + 0.5) * scale
-        rays = np.stack([u, v, np.ones_like(u)], axis=1) @ np.linalg.inv(cam["K"]).T @ cam["R"]
+        rays = pixel_rays(cam, (cols + 0.5) * scale, (rows + 0.5) * scale)
         X = _centre(cam) + rays * depth[rows, cols][:, None]
         agree = np.zeros(len(X), dtype=np.int32)
         for j in _neighbours(i, cams, neighbours, focus, max_angle=60.0):
-            uj, vj, zj = _project(cams[j], X, scale)
-            h, w = depths[j].shape
-            iu, iv = np.rint(uj).astype(np.int64), np.rint(vj).astype(np.int64)
-            inside = (zj > 0) & (iu >= 0) & (iv >= 0) & (iu < w) & (iv < h)
-            dj = np.full(len(X), np.nan)
-            dj[inside] = depths[j][iv[inside], iu[inside]]
+            dj, zj = _depth_at(cams[j], depths[j], X, scale)
             agree += np.abs(dj - zj) < tolerance
         kept = np.full_like(depth, np.nan)
         keep = agree >= min_agreeing
@@ -802,12 +813,7 @@ def fuse_depths(grid, field_, cams, depths, scale, min_views=3, chunk=1 << 20):
         total = np.zeros(len(index))
         weight = np.zeros(len(index))
         for cam, depth in zip(cams, depths):
-            u, v, z = _project(cam, X, scale)
-            h, w = depth.shape
-            iu, iv = np.rint(u).astype(np.int64), np.rint(v).astype(np.int64)
-            inside = (z > 0) & (iu >= 0) & (iv >= 0) & (iu < w) & (iv < h)
-            d = np.full(len(index), np.nan)
-            d[inside] = depth[iv[inside], iu[inside]]
+            d, z = _depth_at(cam, depth, X, scale)
             sdf = d - z
             use = np.isfinite(sdf) & (sdf > -tau)
             total[use] += np.minimum(sdf[use], tau) / tau

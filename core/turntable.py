@@ -61,11 +61,11 @@ class _Coherence:
         for mask in masks:
             rows, cols = np.nonzero(mask)
             pick = rng.integers(0, len(rows), rays)
-            self.pixels.append(np.stack([cols[pick] + 0.5, rows[pick] + 0.5, np.ones(rays)], axis=1))
+            self.pixels.append(np.stack([cols[pick] + 0.5, rows[pick] + 0.5], axis=1))
         self.voxels = voxels
 
     def __call__(self, cameras, views):
-        from .reconstruct import VoxelGrid, _centre, _hull_values
+        from .reconstruct import VoxelGrid, _centre, _hull_values, pixel_rays
 
         views = list(views)
         cams = [cameras[i] for i in views]
@@ -78,7 +78,7 @@ class _Coherence:
         depths = np.linspace(0.0, reach + 2 * half, 96)[1:]
         hits = []
         for i, cam in zip(views, cams):
-            rays = self.pixels[i] @ np.linalg.inv(cam["K"]).T @ cam["R"]
+            rays = pixel_rays(cam, self.pixels[i][:, 0], self.pixels[i][:, 1])
             X = _centre(cam) + rays[:, None, :] * depths[None, :, None]
             inside = grid.sample(hull, X.reshape(-1, 3)).reshape(len(rays), -1) < 0
             hits.append(inside.any(axis=1).mean())
