@@ -1,5 +1,7 @@
 import bpy
 
+MAX_INBETWEENS = 999  # the panel's value goes to both operators: one range, so Blender never clips it
+
 
 EXPORT_FORMATS = [
     ('GLB', "glTF binary", "Morph targets and a STEP animation of their weights (game engines)"),
@@ -62,7 +64,7 @@ class EStopSceneState(bpy.types.PropertyGroup):
         description="Key pose to interpolate to; empty: the other selected mesh",
     )
     steps: bpy.props.IntProperty(
-        name="In-betweens", default=9, min=1, max=999, soft_max=48,
+        name="In-betweens", default=9, min=1, max=MAX_INBETWEENS, soft_max=48,
         description="Number of poses generated between the two key poses",
     )
     method: bpy.props.EnumProperty(

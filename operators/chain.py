@@ -8,6 +8,7 @@ from ..core.errors import EStopError
 from ..core.landmarks import load_landmarks
 from ..core.nricp import register_nricp
 from ..estopmotion_addon import mesh_bridge, shape_key_animation
+from ..estopmotion_addon.properties import MAX_INBETWEENS
 from .base import EStopOperator, remove_active_item
 from .interpolate import StepTiming, boil_of, inbetween_key_name, is_own_key, pose_time
 from .job_operator import JobOperator
@@ -55,7 +56,7 @@ class ESTOPMOTION_OT_register_chain(StepTiming, JobOperator, bpy.types.Operator)
     bl_idname = "estopmotion.register_chain"
     bl_label = "Make Shot"
 
-    steps: bpy.props.IntProperty(name="In-betweens", default=5, min=0, max=99,
+    steps: bpy.props.IntProperty(name="In-betweens", default=5, min=0, max=MAX_INBETWEENS, soft_max=48,
                                  description="In-betweens between consecutive key poses")
 
     def prepare(self, context):

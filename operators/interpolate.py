@@ -9,6 +9,7 @@ from ..core.meshcheck import bounding_box_diagonal
 from ..core.metrics import distortion_report
 from ..core.timing import boil_displacement
 from ..estopmotion_addon import mesh_bridge, shape_key_animation
+from ..estopmotion_addon.properties import MAX_INBETWEENS
 from .base import EStopOperator
 from .pairing import source_and_target
 
@@ -71,7 +72,7 @@ class ESTOPMOTION_OT_interpolate(StepTiming, EStopOperator, bpy.types.Operator):
         name="Target Shape Key",
         description="Interpolate to this shape key of the source instead (e.g. 'EStop registered')",
     )
-    steps: bpy.props.IntProperty(name="In-betweens", default=9, min=1, max=999, soft_max=48)
+    steps: bpy.props.IntProperty(name="In-betweens", default=9, min=1, max=MAX_INBETWEENS, soft_max=48)
     method: bpy.props.EnumProperty(
         name="Method", default='ARAP',
         items=[('ARAP', "As-rigid-as-possible", "Interpolate rotations and stretches per triangle"),
