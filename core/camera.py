@@ -11,6 +11,7 @@ from scipy.linalg import rq
 from scipy.optimize import least_squares
 
 from .arap import rotation_matrices, rotation_vectors
+from .dependencies import why_missing
 from .errors import EStopError
 
 # Blender cameras look down their -z with +y up: flip y and z to get the computer-vision camera.
@@ -124,6 +125,8 @@ def _dlt(x, X, cx, cy):
 
 
 def _pnp(x, X, f, cx, cy, width, height):
+    if why_missing("pycolmap"):
+        return _pnp_without_pycolmap(x, X, f, cx, cy)
     import pycolmap
 
     camera = pycolmap.Camera(model="PINHOLE", width=int(round(width)), height=int(round(height)),
@@ -136,6 +139,17 @@ def _pnp(x, X, f, cx, cy, width, height):
         raise EStopError("No camera fits these pairs with this focal length: check the pairs and the focal length.")
     pose = result["cam_from_world"]
     return np.asarray(pose.rotation.matrix()), np.asarray(pose.translation)
+
+
+def _pnp_without_pycolmap(x, X, f, cx, cy):
+    """The DLT's pose, refined with the focal length held: no RANSAC, so it needs pairs that all match."""
+    s3 = np.linalg.svd(X - X.mean(axis=0), compute_uv=False)
+    if s3[2] < 0.02 * s3[0]:
+        raise EStopError(f"pycolmap could not be loaded ({why_missing('pycolmap')}), and without it the "
+                         "mesh points must not lie in one plane: add points off that plane.")
+    _, R, t = _dlt(x, X, cx, cy)
+    params = _refine(x, X, cx, cy, np.r_[rotation_vectors(R[None])[0], t], free_focal=False, focal=f)
+    return rotation_matrices(params[None, 0:3])[0], params[3:6]
 
 
 def _refine(x, X, cx, cy, start, free_focal, focal=None):

@@ -8,6 +8,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .dependencies import require
 from .errors import EStopError
 from .meshcheck import as_faces, as_vertices
 
@@ -37,7 +38,7 @@ class CleanReport:
 
 
 def _meshset(V, F):
-    import pymeshlab
+    pymeshlab = require("pymeshlab", "Cleaning")
 
     ms = pymeshlab.MeshSet()
     ms.add_mesh(pymeshlab.Mesh(vertex_matrix=V, face_matrix=F.astype(np.int32)))
@@ -156,7 +157,7 @@ def clean_mesh(vertices, faces, target_faces=5000):
 
 def load_scan(path):
     """Vertices, triangles and per-vertex colours (or None) of an OBJ, PLY, STL or glTF scan."""
-    import pymeshlab
+    pymeshlab = require("pymeshlab", "Scan import")
 
     ms = pymeshlab.MeshSet()
     try:

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .dependencies import require
 from .errors import EStopError
 
 PHOTO_EXTENSIONS = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
@@ -34,7 +35,7 @@ def photo_files(folder_or_files):
 
 def read_photo(path):
     """RGB uint8 (H, W, 3), or None when the file is not a readable image."""
-    import pycolmap
+    pycolmap = require("pycolmap", "Reading photos")
 
     if not os.path.isfile(path):
         return None
@@ -54,7 +55,7 @@ class PhotoSet:
 
 def check_photos(paths, minimum=MIN_PHOTOS):
     """The photos as one usable set, or an EStopError naming the files that are not."""
-    import pycolmap
+    pycolmap = require("pycolmap", "Reading photos")
 
     if len(paths) < minimum:
         raise EStopError(f"{len(paths)} photo{'s' if len(paths) != 1 else ''} of this key pose: "

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .colmap_dense import colmap_depth_maps, image_names, write_text_model
+from .dependencies import require
 from .errors import EStopError
 from .photos import check_photos, read_photo
 
@@ -133,6 +134,8 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
     options = options or ReconstructionOptions()
     if options.mode not in MODES:
         raise EStopError(f"Unknown capture mode '{options.mode}': use one of {', '.join(MODES)}.")
+    for library in ("pycolmap", "pymeshlab"):  # before minutes of work, not after
+        require(library, "Reconstruction")
     paths = [os.fspath(p) for p in image_paths]
     photos = check_photos(paths)
     steps = _Steps(progress, options.stereo)

@@ -1,5 +1,6 @@
 import bpy
 
+from ..estopmotion_addon.libraries import missing_libraries
 from ..estopmotion_addon.preferences import colmap_binary
 from .base import EStopPanel
 
@@ -11,6 +12,11 @@ class ESTOPMOTION_PT_scans(EStopPanel, bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         state = context.scene.estopmotion
+        for library, steps, reason in missing_libraries():
+            col = layout.column(align=True)
+            col.alert = True
+            col.label(text=f"{library} could not be loaded: {steps} are off", icon='ERROR')
+            col.label(text=reason)
         layout.operator("estopmotion.import_photos", icon='IMAGE_DATA')
         layout.template_list("ESTOPMOTION_UL_key_poses", "scans", state, "key_poses", state, "key_pose_index", rows=2)
         if 0 <= state.key_pose_index < len(state.key_poses):
