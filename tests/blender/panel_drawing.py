@@ -10,7 +10,6 @@ value Blender would clip fails).
 
 import inspect
 import types
-import warnings
 
 import bpy
 
@@ -176,45 +175,3 @@ def draw_panels(panel_classes, context=None):
 def labels(recording):
     return [given.get("text", "") for name, given in recording if name == "label"]
 
-
-def _values(struct, seen):
-    """Every property of ``struct``, into its property groups and collections, by value."""
-    if struct.as_pointer() in seen:
-        return "(seen)"
-    seen.add(struct.as_pointer())
-    out = {}
-    for prop in struct.bl_rna.properties:
-        key = prop.identifier
-        if key in ("rna_type", "pixels", "has_data", "bindcode"):
-            continue  # an image's pixels are loaded by reading them: not a draw's doing
-        with warnings.catch_warnings():  # reading a deprecated property (Scene.use_nodes) warns
-            warnings.simplefilter("ignore", DeprecationWarning)
-            value = getattr(struct, key)
-        if prop.type == 'POINTER':
-            out[key] = _values(value, seen) if isinstance(value, bpy.types.PropertyGroup) else repr(value)
-        elif prop.type == 'COLLECTION' and isinstance(struct, bpy.types.ShapeKey):
-            continue  # its points: the values, names and relative keys are what a draw could touch
-        elif prop.type == 'COLLECTION':
-            out[key] = [_values(item, seen) if isinstance(item, (bpy.types.PropertyGroup, bpy.types.ShapeKey))
-                        else repr(item) for item in value]
-        else:
-            out[key] = tuple(value) if hasattr(value, "__len__") and not isinstance(value, str) else value
-    return out
-
-
-def scene_state():
-    """What a draw must not change: the extension's state, every scene, object, mesh, image, node
-    tree, action and camera (by their properties), and which of them exist."""
-    seen = set()
-    collections = ("scenes", "objects", "meshes", "images", "node_groups", "actions", "cameras", "shape_keys")
-    state = {name: {i.name: _values(i, seen) for i in getattr(bpy.data, name)} for name in collections}
-    state["mode"] = bpy.context.mode
-    return state
-
-
-def differences(before, after, path=""):
-    """Where two ``scene_state`` snapshots differ, as paths with both values."""
-    if isinstance(before, dict) and isinstance(after, dict):
-        return [d for key in before.keys() | after.keys()
-                for d in differences(before.get(key), after.get(key), f"{path}/{key}")]
-    return [] if before == after else [f"{path}: {before!r} -> {after!r}"]

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from core.procedural import tentacle_character
-from panel_drawing import DrawError, differences, draw_panels, labels, scene_state
-from scene_helpers import mesh_object, select_pair
+from panel_drawing import DrawError, draw_panels, labels
+from scene_helpers import differences, mesh_object, scene_state, select_pair
 
 
 @pytest.fixture
