@@ -116,30 +116,68 @@ def _resize(ms, target_faces):
                                                     preservenormal=True, qualitythr=0.5, optimalplacement=True)
 
 
-def clean_mesh(vertices, faces, target_faces=5000):
+MAX_TARGET_FACES = 2_000_000  # beyond this remeshing runs for minutes and gigabytes
+UPSAMPLING = 8  # a target at most this many times the scan's faces: finer adds triangles, not detail
+
+
+def max_target_faces(faces):
+    """The largest target face count a scan of ``faces`` triangles supports."""
+    return int(min(MAX_TARGET_FACES, max(50_000, UPSAMPLING * faces)))
+
+
+def clean_mesh(vertices, faces, target_faces=5000, progress=None):
     """A scan as one watertight 2-manifold of about ``target_faces`` triangles.
 
     Removes duplicate and unreferenced vertices, repairs non-manifold edges and vertices,
     drops small components, closes holes and remeshes to the target. Returns
     ``(vertices, faces, CleanReport)``; raises EStopError when no closed surface can be made.
+    ``progress(fraction, message)`` returning False cancels (EStopError).
     """
     V = as_vertices(vertices, "scan")
     F = as_faces(faces, len(V), "scan")
     if target_faces < 100:
         raise EStopError(f"A target of {target_faces} faces is too few for a character: use at least 100.")
+    if target_faces > max_target_faces(len(F)):
+        raise EStopError(f"A target of {target_faces:,} faces is more than this scan of {len(F):,} faces supports "
+                         f"(at most {max_target_faces(len(F)):,}): lower Target Faces.")
+    pymeshlab = require("pymeshlab", "Cleaning")
+
+    def step(fraction, message):
+        if progress is not None and progress(fraction, message) is False:
+            raise EStopError("Cleaning cancelled: the mesh is unchanged.")
+
+    try:
+        return _clean(V, F, target_faces, step)
+    except pymeshlab.PyMeshLabException as error:
+        raise EStopError(f"MeshLab could not clean this scan ({' '.join(str(error).split())}): "
+                         "check it in Edit Mode (Mesh > Clean Up) or rescan.") from None
+
+
+def _clean(V, F, target_faces, step):
+    step(0.0, "Cleaning: repairing")
     ms = _meshset(V, F)
     before = _report(ms)
     _repair(ms)
     if ms.current_mesh().face_number() < 4:
         raise EStopError(f"The scan has only {ms.current_mesh().face_number()} usable faces: "
                          "import the full scan, not a fragment.")
+    pieces, usable = _report(ms).components, ms.current_mesh().face_number()
     _drop_small_components(ms)
+    if ms.current_mesh().face_number() == 0 and pieces > 1:
+        raise EStopError(f"The scan falls apart into {pieces:,} pieces of a few faces each (a triangle soup): "
+                         "export it with shared vertices, or weld them (Merge by Distance), then clean again.")
+    if ms.current_mesh().face_number() == 0:
+        raise EStopError(f"The scan has only {usable} usable faces: import the full scan, not a fragment.")
+    step(0.2, "Cleaning: closing holes")
     _close_holes(ms)
     resurfaced = not _report(ms).watertight or _report(ms).components != 1
     if resurfaced:
+        step(0.3, "Cleaning: rebuilding the surface from its points")
         _resurface(ms)
+    step(0.5, f"Cleaning: remeshing to {target_faces:,} faces")
     _resize(ms, target_faces)
-    for _ in range(3):  # remeshing can pinch off slivers (split off and dropped) and leave small holes
+    for attempt in range(3):  # remeshing can pinch off slivers (split off and dropped) and leave small holes
+        step(0.8 + 0.05 * attempt, "Cleaning: final repair")
         _repair(ms)
         _drop_small_components(ms)
         _close_holes(ms)
@@ -153,26 +191,6 @@ def clean_mesh(vertices, faces, target_faces=5000):
             "or rescan, then clean again.")
     V, F = _arrays(ms)
     return V, F, CleanReport(before, after, resurfaced)
-
-
-def load_scan(path):
-    """Vertices, triangles and per-vertex colours (or None) of an OBJ, PLY, STL or glTF scan."""
-    pymeshlab = require("pymeshlab", "Scan import")
-
-    ms = pymeshlab.MeshSet()
-    try:
-        ms.load_new_mesh(str(path))
-    except pymeshlab.PyMeshLabException as error:
-        raise EStopError(f"Could not read the scan '{path}': {error}. Export it as OBJ, PLY, STL or glTF.") from None
-    if ms.mesh_number() > 1:
-        ms.generate_by_merging_visible_meshes()
-    m = ms.current_mesh()
-    if m.face_number() == 0:
-        raise EStopError(f"The scan '{path}' has no faces (a point cloud?): export the meshed scan.")
-    colours = m.vertex_color_matrix()[:, :3].astype(np.float64) if m.has_vertex_color() else None
-    if colours is not None and np.allclose(colours, colours[0]):
-        colours = None  # files without colours load as uniform grey
-    return m.vertex_matrix().astype(np.float64), m.face_matrix().astype(np.int64), colours
 
 
 def transfer_colours(vertices, old_vertices, old_faces, old_colours):

@@ -4,10 +4,11 @@ import os
 
 import bpy
 
-from ..core.cleanup import clean_mesh, load_scan, mesh_report, transfer_colours
+from ..core.cleanup import clean_mesh, mesh_report, transfer_colours
 from ..core.errors import EStopError
+from ..core.scan_files import read_scan
 from ..estopmotion_addon import mesh_bridge
-from .base import EStopOperator
+from .job_operator import JobOperator
 
 
 def describe(report):
@@ -17,9 +18,9 @@ def describe(report):
             f"{report.genus if report.genus >= 0 else '-'}, {'watertight' if report.watertight else 'not watertight'}")
 
 
-def cleaned(V, F, colours, target_faces):
+def cleaned(V, F, colours, target_faces, progress):
     """The cleaned arrays, the colours carried over, and the report."""
-    Vc, Fc, report = clean_mesh(V, F, target_faces)
+    Vc, Fc, report = clean_mesh(V, F, target_faces, progress)
     return Vc, Fc, None if colours is None else transfer_colours(Vc, V, F, colours), report
 
 
@@ -29,7 +30,7 @@ def show_report(operator, state, report):
     operator.report({'INFO'}, f"Cleaned{note}: {state.last_clean_after}")
 
 
-class ESTOPMOTION_OT_clean_mesh(EStopOperator, bpy.types.Operator):
+class ESTOPMOTION_OT_clean_mesh(JobOperator, bpy.types.Operator):
     """Make the active mesh one watertight 2-manifold at the target face count (duplicates, non-manifold parts, holes, small pieces)"""
 
     bl_idname = "estopmotion.clean_mesh"
@@ -46,13 +47,25 @@ class ESTOPMOTION_OT_clean_mesh(EStopOperator, bpy.types.Operator):
             return False
         return True
 
-    def run(self, context):
+    def prepare(self, context):
         obj, state = context.active_object, context.scene.estopmotion
         if obj.data.shape_keys is not None:
             raise EStopError(f"'{obj.name}' has shape keys, which cleaning would lose: clean the scan before "
                              "registering it, or remove its shape keys.")
         V, F = mesh_bridge.vertex_array(obj), mesh_bridge.triangle_array(obj)
-        Vc, Fc, colours, report = cleaned(V, F, mesh_bridge.point_colours(obj), self.target_faces or state.clean_faces)
+        colours, target_faces = mesh_bridge.point_colours(obj), self.target_faces or state.clean_faces
+        name = obj.name
+
+        def finish(context, result):
+            obj = bpy.data.objects.get(name)
+            if obj is None or obj.type != 'MESH':
+                raise EStopError(f"'{name}' was removed while it was being cleaned: nothing was changed.")
+            self.write(context, obj, *result)
+
+        return lambda progress: cleaned(V, F, colours, target_faces, progress), finish
+
+    def write(self, context, obj, Vc, Fc, colours, report):
+        state = context.scene.estopmotion
         old = obj.data
         mesh = mesh_bridge.new_mesh(old.name, Vc, Fc, colours)
         for material in old.materials:
@@ -66,7 +79,7 @@ class ESTOPMOTION_OT_clean_mesh(EStopOperator, bpy.types.Operator):
         show_report(self, state, report)
 
 
-class ESTOPMOTION_OT_import_scan(EStopOperator, bpy.types.Operator):
+class ESTOPMOTION_OT_import_scan(JobOperator, bpy.types.Operator):
     """Import a scan from Metashape, RealityScan, Meshroom or others (OBJ, PLY, STL, glTF) and clean it"""
 
     bl_idname = "estopmotion.import_scan"
@@ -79,17 +92,29 @@ class ESTOPMOTION_OT_import_scan(EStopOperator, bpy.types.Operator):
                                         description="0: the scene's setting (E-StopMotion panel)")
 
     def invoke(self, context, event):
+        if self.filepath:  # a script or a drop gave the file: no file browser, but a job with progress
+            return super().invoke(context, event)
         context.window_manager.fileselect_add(self)
         return {'RUNNING_MODAL'}
 
-    def run(self, context):
+    def prepare(self, context):
         path, state = bpy.path.abspath(self.filepath), context.scene.estopmotion
         if not os.path.isfile(path):
             raise EStopError(f"There is no file '{path}': choose the scan's OBJ, PLY, STL or glTF file.")
-        V, F, colours = load_scan(path)
-        report = None
-        if self.clean:
-            V, F, colours, report = cleaned(V, F, colours, self.target_faces or state.clean_faces)
+        clean, target_faces = self.clean, self.target_faces or state.clean_faces
+
+        def work(progress):
+            progress(0.0, "Reading the scan")
+            V, F, colours = read_scan(path)
+            if not clean:
+                return V, F, colours, None, mesh_report(V, F)
+            V, F, colours, report = cleaned(V, F, colours, target_faces, progress)
+            return V, F, colours, report, None
+
+        return work, lambda context, result: self.write(context, path, *result)
+
+    def write(self, context, path, V, F, colours, report, measured):
+        state = context.scene.estopmotion
         name = os.path.splitext(os.path.basename(path))[0]
         obj = bpy.data.objects.new(name, mesh_bridge.new_mesh(name, V, F, colours))
         context.scene.collection.objects.link(obj)
@@ -100,7 +125,7 @@ class ESTOPMOTION_OT_import_scan(EStopOperator, bpy.types.Operator):
         if report is not None:
             show_report(self, state, report)
         else:
-            state.last_clean_before = state.last_clean_after = describe(mesh_report(V, F))
+            state.last_clean_before = state.last_clean_after = describe(measured)
 
 
 CLASSES = (ESTOPMOTION_OT_clean_mesh, ESTOPMOTION_OT_import_scan)

@@ -4,10 +4,11 @@ import igl
 import numpy as np
 import pytest
 
-from core.cleanup import clean_mesh, load_scan, mesh_report, transfer_colours
+from core.cleanup import clean_mesh, mesh_report, transfer_colours
 from core.errors import EStopError
 from core.meshcheck import bounding_box_diagonal
 from core.procedural import clay_character, tentacle_character
+from core.scan_files import read_scan
 from shared_data import require_shared
 
 
@@ -48,6 +49,20 @@ def test_too_little_to_clean_says_so():
         clean_mesh(np.zeros((0, 3)), np.zeros((0, 3), int), 3000)
 
 
+def test_a_target_the_scan_cannot_support_and_a_triangle_soup_say_so():
+    V, _, F = tentacle_character(rings=12, segments=8)
+    with pytest.raises(EStopError, match=f"A target of 10,000,000 faces is more than this scan of {len(F):,} faces"):
+        clean_mesh(V, F, 10_000_000)
+    rng = np.random.default_rng(1)
+    soup = rng.normal(size=(300, 3))[:, None, :] + 0.01 * rng.normal(size=(300, 3, 3))  # 300 loose triangles
+    with pytest.raises(EStopError, match="falls apart into 300 pieces"):
+        clean_mesh(soup.reshape(-1, 3), np.arange(900).reshape(-1, 3), 3000)
+    steps = []
+    with pytest.raises(EStopError, match="Cleaning cancelled"):
+        clean_mesh(V, F, 2000, progress=lambda fraction, message: steps.append(message) or len(steps) < 2)
+    assert steps == ["Cleaning: repairing", "Cleaning: closing holes"]
+
+
 def test_real_scan_to_the_papers_face_count():
     folder = require_shared("cheburashka")
     import pymeshlab
@@ -70,7 +85,7 @@ def test_scans_load_with_their_colours_and_colours_survive_remeshing(tmp_path):
     ms.add_mesh(pymeshlab.Mesh(vertex_matrix=V, face_matrix=F.astype(np.int32),
                                v_color_matrix=np.concatenate([colours, np.ones((len(V), 1))], axis=1)))
     ms.save_current_mesh(str(tmp_path / "scan.ply"))
-    Vl, Fl, Cl = load_scan(tmp_path / "scan.ply")
+    Vl, Fl, Cl = read_scan(tmp_path / "scan.ply")
     assert Vl.shape == V.shape and len(Fl) == len(F)
     assert np.abs(Cl - colours).max() < 1 / 255 + 1e-6  # 8-bit colours in the file
     Vc, Fc, _ = clean_mesh(Vl, Fl, 2000)
@@ -78,5 +93,5 @@ def test_scans_load_with_their_colours_and_colours_survive_remeshing(tmp_path):
     nearest = Cl[np.argmin(((Vc[:, None] - Vl[None]) ** 2).sum(axis=2), axis=1)]
     assert np.median(np.abs(moved - nearest)) < 0.05
     (tmp_path / "broken.ply").write_text("ply\nnot really\n")
-    with pytest.raises(EStopError, match="Could not read the scan"):
-        load_scan(tmp_path / "broken.ply")
+    with pytest.raises(EStopError, match="'broken.ply' is not a readable PLY file"):
+        read_scan(tmp_path / "broken.ply")

@@ -18,7 +18,7 @@ def test_without_pymeshlab_and_pycolmap_the_rest_works_and_their_steps_say_why(t
                  "export_glb"):
         assert result[step] == ["FINISHED"], (step, result[step])
     assert result["align_rms_px"] < 0.01 and result["glb_written"]
-    for step, needs, library in (("clean_mesh", "Cleaning", "pymeshlab"), ("import_scan", "Scan import", "pymeshlab"),
+    for step, needs, library in (("clean_mesh", "Cleaning", "pymeshlab"), ("import_scan", "Cleaning", "pymeshlab"),
                                  ("import_photos", "Reading photos", "pycolmap"),
                                  ("reconstruct", "Reconstruction", "pycolmap")):
         message = result[step]
