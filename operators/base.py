@@ -1,3 +1,5 @@
+import traceback
+
 from ..core.errors import EStopError
 
 
@@ -13,9 +15,21 @@ class EStopOperator:
     def execute(self, context):
         try:
             return self.run(context) or {'FINISHED'}
-        except EStopError as error:
-            self.report({'ERROR'}, str(error))
+        except Exception as error:  # noqa: BLE001 - the last line of defence, see report_error
+            report_error(self, error)
             return {'CANCELLED'}
+
+
+def report_error(operator, error, level='ERROR'):
+    """A domain error as its message; anything else (a bug) as one line naming the step, with the
+    traceback in the console, instead of Blender's "Python: Traceback" in the artist's face."""
+    if isinstance(error, EStopError):
+        operator.report({level}, str(error))
+        return
+    traceback.print_exception(error)
+    detail = " ".join(str(error).split())[:160]
+    operator.report({'ERROR'}, f"{operator.bl_label} failed unexpectedly ({type(error).__name__}: {detail}): "
+                               "the details are in the system console; please report them.")
 
 
 def remove_active_item(state, collection, index, what):

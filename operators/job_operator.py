@@ -2,9 +2,8 @@
 
 import bpy
 
-from ..core.errors import EStopError
 from ..estopmotion_addon.jobs import Job
-from .base import EStopOperator
+from .base import EStopOperator, report_error
 
 
 class JobOperator(EStopOperator):
@@ -25,8 +24,8 @@ class JobOperator(EStopOperator):
             return self.execute(context)
         try:
             work, self._finish = self.prepare(context)
-        except EStopError as error:
-            self.report({'ERROR'}, str(error))
+        except Exception as error:  # noqa: BLE001 - see report_error
+            report_error(self, error)
             return {'CANCELLED'}
         self._job = Job(work).start()
         wm = context.window_manager
@@ -53,6 +52,6 @@ class JobOperator(EStopOperator):
             if self._job.error is not None:
                 raise self._job.error
             return self._finish(context, self._job.result)
-        except EStopError as error:
-            self.report({'WARNING'} if self._job.cancelled else {'ERROR'}, str(error))
+        except Exception as error:  # noqa: BLE001 - see report_error
+            report_error(self, error, 'WARNING' if self._job.cancelled else 'ERROR')
             return {'CANCELLED'}
