@@ -28,7 +28,10 @@ def landmark_warnings(pairs, source_vertices, target_vertex_count):
     inside = [p for p in pairs if 0 <= p.source_index < len(V)]
     if len(pairs) < 3:
         warnings.append(f"{len(pairs)} landmark pair(s): add at least 3 (10-15 spread over the body is best).")
-    elif len(inside) >= 3:
+    elif len(pairs) == 3:
+        warnings.append("3 landmark pairs, the fewest that work: they fix the start only roughly, "
+                        "add more (10-15 spread over the body is best).")
+    elif len(inside) >= 4:  # three points always lie in a plane
         P = V[[p.source_index for p in inside]]
         spread = np.linalg.svd(P - P.mean(axis=0), compute_uv=False)
         if spread[0] == 0 or spread[2] / spread[0] < 0.05:
@@ -54,9 +57,31 @@ def load_landmarks(path):
         raise EStopError(f"'{path}' is not a landmark file (invalid JSON at line {error.lineno}).") from error
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise EStopError(f"'{path}' is not an E-StopMotion landmark file.")
-    try:
-        pairs = [LandmarkPair(int(p["source_index"]), int(p["target_index"]), str(p.get("name", "")))
-                 for p in data["pairs"]]
-    except (KeyError, TypeError, ValueError) as error:
-        raise EStopError(f"'{path}' has a malformed landmark entry ({error}).") from error
+    entries = data.get("pairs")
+    if not isinstance(entries, list):
+        raise EStopError(f"'{path}' has no list of landmark pairs.")
+    pairs = []
+    for number, entry in enumerate(entries, start=1):
+        try:
+            source, target = _vertex_index(entry["source_index"]), _vertex_index(entry["target_index"])
+        except (KeyError, TypeError, ValueError, OverflowError):
+            raise EStopError(f"'{path}': landmark {number} ({_short(entry)}) needs two vertex indices, whole "
+                             "numbers from 0: fix or remove it.") from None
+        pairs.append(LandmarkPair(source, target, str(entry.get("name", ""))))
     return pairs, str(data.get("source", "")), str(data.get("target", ""))
+
+
+MAX_VERTEX_INDEX = 2 ** 31 - 1  # what Blender's int properties hold
+
+
+def _vertex_index(value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or value != int(value):
+        raise ValueError(value)
+    if not 0 <= value <= MAX_VERTEX_INDEX:
+        raise ValueError(value)
+    return int(value)
+
+
+def _short(entry):
+    text = json.dumps(entry)
+    return text if len(text) <= 60 else text[:57] + "..."

@@ -323,6 +323,13 @@ def _landmark_pairs(landmarks, n_source, n_target):
             f"Landmark {i + 1} ({pairs[i, 0]} -> {pairs[i, 1]}) is out of range: the source has "
             f"{n_source:,} vertices and the target {n_target:,}. Pick the landmarks again."
         )
+    for side, name in ((0, "source"), (1, "target")):
+        values, first, counts = np.unique(pairs[:, side], return_index=True, return_counts=True)
+        if (counts > 1).any():
+            vertex = values[counts > 1][0]
+            numbers = np.flatnonzero(pairs[:, side] == vertex) + 1
+            raise EStopError(f"Landmarks {', '.join(map(str, numbers))} all use {name} vertex {vertex}: each pair "
+                             "needs its own vertices. Remove the repeats or pick them again.")
     return pairs
 
 
@@ -363,7 +370,15 @@ class _Target:
 def _similarity(Vs, Fs, target, pairs, diagonal):
     """x -> s R x + t: Procrustes on 3+ landmarks, else centroids, principal axes and rigid ICP."""
     if len(pairs) >= 3:
-        s, R, t = igl.procrustes(Vs[pairs[:, 0]], target.V[pairs[:, 1]], True, False)
+        A, B = Vs[pairs[:, 0]], target.V[pairs[:, 1]]
+        spread = min(bounding_box_diagonal(A) / bounding_box_diagonal(Vs), bounding_box_diagonal(B) / diagonal)
+        if not spread > 1e-6:  # distinct vertices at one place (welded copies): no pose to fit
+            raise EStopError("The landmarks sit at one point on a mesh (different vertices in the same place): "
+                             "spread them over the body.")
+        s, R, t = igl.procrustes(A, B, True, False)
+        if not (np.isfinite(s) and s > 0 and np.isfinite(R).all() and np.isfinite(t).all()):
+            raise EStopError(f"The landmarks give no valid alignment (scale {s:.3g}): check that each pair "
+                             "marks the same place on both meshes.")
         return float(s), R.T, t  # igl fits s * X @ R + t on row vectors
     # Without landmarks the scale comes from the areas and only a rigid motion is fitted:
     # with a free scale, ICP can shrink anything onto any surface.
