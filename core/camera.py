@@ -201,22 +201,44 @@ def read_middlebury_cameras(path):
     import os
 
     folder = os.path.dirname(os.path.abspath(path))
+    name = os.path.basename(path)
     try:
         with open(path, encoding="utf-8") as f:
             lines = [line.split() for line in f if line.strip()]
     except OSError as error:
         raise EStopError(f"Cannot read cameras from '{path}': {error.strerror}.") from error
+    except (UnicodeDecodeError, ValueError):
+        raise EStopError(f"'{name}' is not a text file: choose the Middlebury _par.txt calibration.") from None
+    if not lines or len(lines[0]) != 1 or not lines[0][0].isdigit():
+        raise EStopError(f"'{name}' does not start with the number of cameras: is it a Middlebury _par.txt file?")
     cameras = []
     for number, fields in enumerate(lines[1:], start=2):
         if len(fields) != 22:
-            raise EStopError(f"'{path}' line {number} has {len(fields)} fields, not 22 "
+            raise EStopError(f"'{name}' line {number} has {len(fields)} fields, not 22 "
                              "(image name, K row by row, R row by row, t): is it a Middlebury _par.txt file?")
-        values = np.array(fields[1:], dtype=np.float64)
-        cameras.append({"K": values[:9].reshape(3, 3), "R": values[9:18].reshape(3, 3), "t": values[18:21],
-                        "path": os.path.join(folder, fields[0])})
-    if not lines or int(lines[0][0]) != len(cameras):
-        raise EStopError(f"'{path}' announces {lines[0][0] if lines else 0} cameras but lists {len(cameras)}.")
+        try:
+            values = np.array(fields[1:], dtype=np.float64)
+        except ValueError:
+            raise EStopError(f"'{name}' line {number} holds something other than numbers after the image name.") from None
+        K, R, t = values[:9].reshape(3, 3), values[9:18].reshape(3, 3), values[18:21]
+        problem = _calibration_problem(K, R, t)
+        if problem:
+            raise EStopError(f"'{name}' line {number} ({fields[0]}): {problem}. Export the calibration again.")
+        cameras.append({"K": K, "R": R, "t": t, "path": os.path.join(folder, fields[0])})
+    if int(lines[0][0]) != len(cameras):
+        raise EStopError(f"'{name}' announces {lines[0][0]} cameras but lists {len(cameras)}.")
     return cameras
+
+
+def _calibration_problem(K, R, t):
+    """What is wrong with one camera of a calibration, or None."""
+    if not (np.isfinite(K).all() and np.isfinite(R).all() and np.isfinite(t).all()):
+        return "it holds NaN or infinite values"
+    if not (K[0, 0] > 0 and K[1, 1] > 0) or abs(K[2, 2] - 1) > 1e-6 or np.abs(K[2, :2]).max() > 1e-6:
+        return "its K is no camera matrix (positive focal lengths, last row 0 0 1)"
+    if np.abs(R.T @ R - np.eye(3)).max() > 1e-3 or np.linalg.det(R) < 0:
+        return "its R is not a rotation"
+    return None
 
 
 def ring_up_axis(centres, ups):

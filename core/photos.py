@@ -2,6 +2,8 @@
 
 import os
 import re
+import struct
+import zlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,17 +62,22 @@ def check_photos(paths, minimum=MIN_PHOTOS):
     if len(paths) < minimum:
         raise EStopError(f"{len(paths)} photo{'s' if len(paths) != 1 else ''} of this key pose: "
                          f"a reconstruction needs at least {minimum}, better 20-40 all around the figure.")
-    sizes, unreadable, focals = {}, [], []
+    sizes, unreadable, damaged, focals = {}, [], [], []
     for path in paths:
         bitmap = pycolmap.Bitmap.read(str(path), False) if os.path.isfile(path) else None
         if bitmap is None or bitmap.is_empty:
             unreadable.append(os.path.basename(path))
             continue
+        if not image_is_complete(path):
+            damaged.append(os.path.basename(path))
         sizes.setdefault((bitmap.width, bitmap.height), []).append(os.path.basename(path))
         focal = bitmap.exif_focal_length
         focals.append(focal() if callable(focal) else focal)
     if unreadable:
         raise EStopError(f"Not readable as images: {_names(unreadable)}. Remove them from the photo folder.")
+    if damaged:
+        raise EStopError(f"Damaged or cut-off image files: {_names(damaged)} (they would read as partly black). "
+                         "Copy them from the camera again, or remove them.")
     if len(sizes) > 1:
         common = max(sizes, key=lambda size: len(sizes[size]))
         odd = [name for size, names in sizes.items() if size != common for name in names]
@@ -79,6 +86,37 @@ def check_photos(paths, minimum=MIN_PHOTOS):
     (width, height), = sizes
     focal_px = _exif_focal_px(focals, width, height)
     return PhotoSet(list(paths), width, height, focal_px)
+
+
+def image_is_complete(path):
+    """False when a PNG or JPEG file is cut off or corrupt (decoders fill the missing part with black)."""
+    with open(path, "rb") as f:
+        data = f.read()
+    if data.startswith(b"\x89PNG\r\n\x1a\n"):
+        return _png_is_complete(data)
+    if data.startswith(b"\xff\xd8"):
+        return data.rfind(b"\xff\xd9") > data.find(b"\xff\xda") > 0  # the end marker after the scan data
+    return True  # other formats: trust the decoder
+
+
+def _png_is_complete(data):
+    offset, pixels = 8, []
+    while offset + 12 <= len(data):
+        length, kind = struct.unpack_from(">I4s", data, offset)
+        chunk = data[offset + 8:offset + 8 + length]
+        if len(chunk) < length or zlib.crc32(kind + chunk) != struct.unpack_from(">I", data, offset + 8 + length)[0]:
+            return False
+        if kind == b"IDAT":
+            pixels.append(chunk)
+        if kind == b"IEND":
+            try:
+                decoder = zlib.decompressobj()
+                decoder.decompress(b"".join(pixels))
+                return decoder.eof
+            except zlib.error:
+                return False
+        offset += 12 + length
+    return False
 
 
 def _exif_focal_px(focals, width, height):
