@@ -33,3 +33,17 @@ def as_faces(faces, vertex_count, what="mesh"):
 
 def bounding_box_diagonal(V):
     return float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
+
+
+def same_triangles(faces_a, faces_b):
+    """Whether two triangle lists hold the same triangles in whatever face order, each with the
+    same orientation (its corners may start anywhere in their cycle)."""
+    A, B = (_lowest_corner_first(np.asarray(F, dtype=np.int64).reshape(-1, 3)) for F in (faces_a, faces_b))
+    if A.shape != B.shape:
+        return False
+    return np.array_equal(A[np.lexsort(A.T[::-1])], B[np.lexsort(B.T[::-1])])
+
+
+def _lowest_corner_first(F):
+    start = np.argmin(F, axis=1)[:, None]
+    return np.take_along_axis(F, (start + np.arange(3)) % 3, axis=1)

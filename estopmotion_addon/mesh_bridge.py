@@ -1,11 +1,13 @@
 """bpy data <-> numpy arrays: meshes, shape keys, images. Bulk access only, never a loop over vertices."""
 
+import contextlib
 import os
 
 import bpy
 import numpy as np
 
 from ..core.errors import EStopError
+from ..core.meshcheck import same_triangles
 
 
 def _mesh_of(obj, role):
@@ -16,16 +18,43 @@ def _mesh_of(obj, role):
     return obj.data
 
 
-def vertex_array(obj, role="mesh", space_of=None):
-    """Vertex positions (N, 3) float64 in ``obj``'s local space, or in ``space_of``'s local space."""
+def vertex_array(obj, role="mesh", space_of=None, evaluated=False):
+    """Vertex positions (N, 3) float64 in ``obj``'s local space, or in ``space_of``'s local space.
+
+    ``evaluated``: as the viewport shows it (modifiers, shape keys), which must keep the mesh's
+    vertices and faces; else the mesh's own vertices.
+    """
     mesh = _mesh_of(obj, role)
-    co = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
-    mesh.vertices.foreach_get("co", co)
-    V = co.reshape(-1, 3).astype(np.float64)
+    if evaluated and (len(obj.modifiers) or mesh.shape_keys is not None):
+        V = _evaluated_vertices(obj, role)
+    else:
+        co = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
+        mesh.vertices.foreach_get("co", co)
+        V = co.reshape(-1, 3).astype(np.float64)
     if space_of is not None and space_of is not obj:
+        for each, each_role in ((obj, role), (space_of, "source")):
+            if abs(np.linalg.det(np.array(each.matrix_world)[:3, :3])) < 1e-12:
+                raise EStopError(f"The {each_role} '{each.name}' has zero scale, so it has no shape to work with: "
+                                 "set its Scale (N panel) to non-zero values.")
         M = np.array(space_of.matrix_world.inverted() @ obj.matrix_world, dtype=np.float64)
         V = V @ M[:3, :3].T + M[:3, 3]
     return V
+
+
+def _evaluated_vertices(obj, role):
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    shown = obj.evaluated_get(depsgraph)
+    mesh = shown.to_mesh()
+    try:
+        if len(mesh.vertices) != len(obj.data.vertices) or len(mesh.polygons) != len(obj.data.polygons):
+            raise EStopError(f"The modifiers of the {role} '{obj.name}' change its vertices or faces "
+                             f"({len(obj.data.vertices):,} -> {len(mesh.vertices):,} vertices): apply them, or turn "
+                             "off the ones that add or remove geometry.")
+        co = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
+        mesh.vertices.foreach_get("co", co)
+    finally:
+        shown.to_mesh_clear()
+    return co.reshape(-1, 3).astype(np.float64)
 
 
 def shape_key_array(obj, name):
@@ -59,8 +88,13 @@ def polygon_signature(obj, role="mesh"):
 
 
 def same_connectivity(a, b):
+    """The same vertex count and the same triangles (in any face order: an export can reorder them)."""
+    if len(a.data.vertices) != len(b.data.vertices):
+        return False
     (t0, c0), (t1, c1) = polygon_signature(a), polygon_signature(b)
-    return len(a.data.vertices) == len(b.data.vertices) and np.array_equal(t0, t1) and np.array_equal(c0, c1)
+    if np.array_equal(t0, t1) and np.array_equal(c0, c1):
+        return True
+    return same_triangles(triangle_array(a), triangle_array(b))
 
 
 def require_same_connectivity(source, target):
@@ -114,17 +148,32 @@ def write_point_colours(obj, name, rgba):
     return attribute
 
 
+@contextlib.contextmanager
+def images_removed_on_error():
+    """Images loaded inside the block are removed again when it fails: a refused step leaves none."""
+    before = set(bpy.data.images)
+    try:
+        yield
+    except Exception:
+        for image in [i for i in bpy.data.images if i not in before]:
+            bpy.data.images.remove(image)
+        raise
+
+
 def load_image(filepath, what="frame"):
     """A bpy image from a file (reused when already loaded); a clear error when it is not one."""
     path = bpy.path.abspath(filepath)
     if not os.path.isfile(path):
         raise EStopError(f"There is no {what} at '{filepath}': pick an image file.")
+    loaded_before = set(bpy.data.images)
     try:
         image = bpy.data.images.load(path, check_existing=True)
     except RuntimeError as error:
         raise EStopError(f"Blender cannot read '{filepath}' as an image: {error}.") from error
     if image.size[0] == 0 or image.size[1] == 0:
-        raise EStopError(f"'{filepath}' has no pixels: pick another {what}.")
+        if image not in loaded_before:
+            bpy.data.images.remove(image)  # no orphan image left behind
+        raise EStopError(f"'{filepath}' has no pixels (not an image, or damaged): pick another {what}.")
     return image
 
 

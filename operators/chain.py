@@ -10,7 +10,7 @@ from ..core.nricp import register_nricp
 from ..estopmotion_addon import mesh_bridge, shape_key_animation
 from ..estopmotion_addon.properties import MAX_INBETWEENS
 from .base import EStopOperator, remove_active_item
-from .interpolate import StepTiming, boil_of, inbetween_key_name, is_own_key, pose_time
+from .interpolate import StepTiming, boil_of, inbetween_key_name, pose_time
 from .job_operator import JobOperator
 
 
@@ -104,7 +104,7 @@ class ESTOPMOTION_OT_register_chain(StepTiming, JobOperator, bpy.types.Operator)
 
         def finish(context, named):
             holds = [hold] + [hold if pose_time(name) % 1 == 0 else None for name, _ in named]  # key poses: whole times
-            shape_key_animation.write_stepped_poses(context.scene, bpy.data.objects[base_name], named, is_own_key,
+            shape_key_animation.write_stepped_poses(context.scene, bpy.data.objects[base_name], named,
                                                     frame_start, frame_step, holds, boil)
             self.report({'INFO'}, f"Shot on '{base_name}': {len(targets) + 1} key poses, {len(named)} shape keys")
             return {'FINISHED'}

@@ -14,7 +14,7 @@ from .base import EStopOperator
 from .pairing import source_and_target
 
 TARGET_KEY = "EStop target"
-_OWN_KEY = re.compile(r"EStop (\d+\.\d{3}|target|boil)")
+_POSE_KEY = re.compile(r"EStop \d+\.\d{3}")
 BOIL_KEY = "EStop boil"
 
 
@@ -24,17 +24,12 @@ def inbetween_key_name(t):
 
 
 def pose_time(name):
-    """A shape key's time along the shot ("EStop 0.250" 0.25, "EStop target" 1), or None."""
+    """The time along the shot of a pose key's name ("EStop 0.250" 0.25, "EStop target" 1), or None."""
     if name == TARGET_KEY:
         return 1.0
-    if is_own_key(name) and name != BOIL_KEY:
+    if _POSE_KEY.fullmatch(name):
         return float(name.split()[1])
     return None
-
-
-def is_own_key(name):
-    """Keys this operator writes (and replaces on a rerun); never the user's, nor other steps' keys."""
-    return _OWN_KEY.fullmatch(name) is not None
 
 
 def boil_of(operator, V, F):
@@ -99,7 +94,7 @@ class ESTOPMOTION_OT_interpolate(StepTiming, EStopOperator, bpy.types.Operator):
         else:
             source, target = source_and_target(context, self.target)
             mesh_bridge.require_same_connectivity(source, target)
-            V1 = mesh_bridge.vertex_array(target, "target", space_of=source)
+            V1 = mesh_bridge.vertex_array(target, "target", space_of=source, evaluated=True)  # as posed
         V0 = mesh_bridge.vertex_array(source, "source")
         F = mesh_bridge.triangle_array(source, "source")
         ts = np.arange(1, self.steps + 1) / (self.steps + 1)
@@ -112,7 +107,7 @@ class ESTOPMOTION_OT_interpolate(StepTiming, EStopOperator, bpy.types.Operator):
         scene = context.scene
         hold = self.key_hold or None
         shape_key_animation.write_stepped_poses(
-            scene, source, list(zip(names, [*frames, V1])), is_own_key,
+            scene, source, list(zip(names, [*frames, V1])),
             self.frame_start if self.keyframe else None, self.frame_step,
             holds=[hold] + [None] * self.steps + [hold], boil=boil_of(self, V0, F))
 
