@@ -4,7 +4,8 @@ One builder, two branches: Blender 5.x keeps the graph in
 ``scene.compositing_node_group`` (a CompositorNodeTree with a Group Output;
 Alpha Over has Background and Foreground), Blender 4.5 in ``scene.node_tree``
 (Composite node; Alpha Over has Fac, Image, Image). Nodes are found by name, so
-running it again updates the graph instead of adding to it.
+running it again updates the graph instead of adding to it. A user's own tree keeps its
+nodes; the plate goes to its active output.
 """
 
 import bpy
@@ -22,6 +23,19 @@ def _node(tree, idname, name):
     return node
 
 
+def _active_output(tree, idname, name):
+    """The tree's active output node (a user's own tree keeps its output), made if there is none.
+    A second output node would be inactive, and the render would come out without the plate."""
+    outputs = [n for n in tree.nodes if n.bl_idname == idname]
+    node = next((n for n in outputs if getattr(n, "is_active_output", False)), outputs[0] if outputs else None)
+    if node is None:
+        node = tree.nodes.new(idname)
+        node.name = node.label = name
+    if hasattr(node, "is_active_output"):
+        node.is_active_output = True
+    return node
+
+
 def _link(tree, output, target):
     for link in list(target.links):
         tree.links.remove(link)
@@ -36,7 +50,7 @@ def _graph_5x(scene):
     if not any(getattr(item, "in_out", None) == 'OUTPUT' for item in tree.interface.items_tree):
         tree.interface.new_socket("Image", in_out='OUTPUT', socket_type='NodeSocketColor')
     over = _node(tree, 'CompositorNodeAlphaOver', "EStop Alpha Over")
-    output = _node(tree, 'NodeGroupOutput', "EStop Output")
+    output = _active_output(tree, 'NodeGroupOutput', "EStop Output")
     return tree, over.inputs["Background"], over.inputs["Foreground"], over.outputs[0], output.inputs[0]
 
 
@@ -44,9 +58,7 @@ def _graph_45(scene):
     scene.use_nodes = True
     tree = scene.node_tree
     over = _node(tree, 'CompositorNodeAlphaOver', "EStop Alpha Over")
-    composite = next((n for n in tree.nodes if n.bl_idname == 'CompositorNodeComposite'), None)
-    if composite is None:
-        composite = tree.nodes.new('CompositorNodeComposite')
+    composite = _active_output(tree, 'CompositorNodeComposite', "EStop Composite")
     return tree, over.inputs[1], over.inputs[2], over.outputs[0], composite.inputs["Image"]
 
 

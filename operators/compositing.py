@@ -1,12 +1,14 @@
+import os
+
 import bpy
 from mathutils import Vector
 
 from ..core.errors import EStopError
-from ..core.frames import plates_for_frames, sequence_files
+from ..core.frames import image_size, odd_sized, plates_for_frames, sequence_files
 from ..estopmotion_addon import mesh_bridge, shape_key_animation
 from ..estopmotion_addon.compositor import render_over_plate
 from .base import EStopOperator
-from .interpolate import is_own_key, pose_time
+from .interpolate import pose_time
 
 
 class ESTOPMOTION_OT_setup_compositing(EStopOperator, bpy.types.Operator):
@@ -36,13 +38,20 @@ class ESTOPMOTION_OT_setup_compositing(EStopOperator, bpy.types.Operator):
         return self.execute(context)
 
     def run(self, context):
-        image = mesh_bridge.load_image(self.plate, "frame")
         files = sequence_files(bpy.path.abspath(self.plate))
+        odd = odd_sized(files) if os.path.isfile(files[0]) else []
+        if odd:
+            (name, (w, h)), more = odd[0], f" and {len(odd) - 1} more" if len(odd) > 1 else ""
+            first = "x".join(map(str, image_size(files[0])))
+            raise EStopError(f"Frame {name} is {w}x{h}{more}, the sequence's first frame {first}: every frame "
+                             "of a sequence must have one size.")
         scene = context.scene
         figure = context.active_object
         if self.shadow_catcher and (figure is None or figure.type != 'MESH'):
             raise EStopError("Make the figure the active object: the shadow catcher goes under it.")
-        schedule, clean = self._schedule(context, len(files), image)
+        with mesh_bridge.images_removed_on_error():
+            image = mesh_bridge.load_image(self.plate, "frame")
+            schedule, clean = self._schedule(context, len(files), image)
         render_over_plate(scene, image, len(files), schedule, clean)
         if self.shadow_catcher:
             shadow_catcher_under(figure, scene)
@@ -54,7 +63,7 @@ class ESTOPMOTION_OT_setup_compositing(EStopOperator, bpy.types.Operator):
         """{frame: plate index or None} for an object keyed by E-StopMotion, else None (frame by frame)."""
         obj = context.active_object
         key = obj.data.shape_keys if obj is not None and obj.type == 'MESH' else None
-        if key is None or not any(is_own_key(b.name) for b in key.key_blocks):
+        if not shape_key_animation.own_key_names(key):
             return None, None
         scene = context.scene
         frames = range(scene.frame_start, scene.frame_end + 1)

@@ -24,9 +24,29 @@ def pixels(path):
     return values.reshape(image.size[1], image.size[0], 4)
 
 
-def test_render_over_the_plate(tmp_path):
+def users_compositor(scene):
+    """A compositor graph of the artist's own, output and all, as a scene that was composited before has."""
+    if hasattr(scene, "compositing_node_group"):
+        tree = bpy.data.node_groups.new("My Compositing", 'CompositorNodeTree')
+        tree.interface.new_socket("Image", in_out='OUTPUT', socket_type='NodeSocketColor')
+        scene.compositing_node_group = tree
+        output = tree.nodes.new('NodeGroupOutput')
+    else:
+        scene.use_nodes = True
+        tree = scene.node_tree
+        output = next(n for n in tree.nodes if n.bl_idname == 'CompositorNodeComposite')
+    blur = tree.nodes.new('CompositorNodeBlur')
+    blur.name = "My Blur"
+    tree.links.new(blur.outputs[0], output.inputs[0])
+    return tree
+
+
+@pytest.mark.parametrize("users_tree", [False, True], ids=["new scene", "scene with its own compositor tree"])
+def test_render_over_the_plate(tmp_path, users_tree):
     write_plate(tmp_path / "frame_0001.png")
     scene = bpy.context.scene
+    if users_tree:
+        users_compositor(scene)
     mesh = bpy.data.meshes.new("Box")
     mesh.from_pydata([(x, y, z) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], [],
                      [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)])
@@ -44,6 +64,8 @@ def test_render_over_the_plate(tmp_path):
     assert scene.render.film_transparent and scene.view_settings.view_transform == 'Standard'
     tree = scene.compositing_node_group if hasattr(scene, "compositing_node_group") else scene.node_tree
     count = len(tree.nodes)
+    outputs = [n for n in tree.nodes if n.bl_idname in ('NodeGroupOutput', 'CompositorNodeComposite')]
+    assert len(outputs) == 1 and ("My Blur" in tree.nodes) == users_tree  # the user's nodes are kept
     bpy.ops.estopmotion.setup_compositing(plate=str(tmp_path / "frame_0001.png"))
     assert len(tree.nodes) == count  # updated, not duplicated
 
