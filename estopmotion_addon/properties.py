@@ -91,6 +91,7 @@ class EStopSceneState(bpy.types.PropertyGroup):
     alignment_mesh: bpy.props.PointerProperty(type=bpy.types.Object, poll=_is_mesh,
                                               description="The mesh whose vertices the image points show")
     last_alignment_rms: bpy.props.FloatProperty(description="RMS reprojection error of the last alignment, pixels")
+    last_alignment_warning: bpy.props.StringProperty(description="What the last alignment's figures say is off")
     key_poses: bpy.props.CollectionProperty(type=EStopKeyPose)
     key_pose_index: bpy.props.IntProperty(name="Active Key Pose")
     landmarks: bpy.props.CollectionProperty(type=EStopLandmark)

@@ -73,15 +73,31 @@ class ESTOPMOTION_OT_align_camera(EStopOperator, bpy.types.Operator):
         camera = scene.camera
         if camera is None or camera.type != 'CAMERA':
             raise EStopError("The scene has no camera: add one (it will be moved onto the frame's viewpoint).")
-        if state.alignment_mesh is None:
-            raise EStopError("No image points yet: pair at least 6 points of the frame with mesh vertices.")
-        width, height = _frame_size(scene, camera)
-        V = mesh_bridge.vertex_array(state.alignment_mesh, "mesh")
-        M = np.array(state.alignment_mesh.matrix_world)
         points = list(state.image_points)
-        X = (V @ M[:3, :3].T + M[:3, 3])[[p.vertex for p in points]]
+        if not points:
+            raise EStopError("No image points yet: pair at least 6 points of the frame with mesh vertices.")
+        if state.alignment_mesh is None:
+            raise EStopError(f"The mesh of the {len(points)} image points was deleted: make the mesh the frame shows "
+                             "active and pick the points again.")
+        width, height = _frame_size(scene, camera)
+        if self.focal_px and not MIN_FOCAL * width <= self.focal_px <= MAX_FOCAL * width:
+            raise EStopError(f"A focal length of {self.focal_px:.4g} px on a {width} px wide frame is no real lens "
+                             f"({MIN_FOCAL * width:.0f}-{MAX_FOCAL * width:.0f} px): give it in pixels, or 0 to solve it.")
+        V = mesh_bridge.vertex_array(state.alignment_mesh, "mesh")
+        lost = [i + 1 for i, p in enumerate(points) if p.vertex >= len(V)]
+        if lost:
+            raise EStopError(f"Image point(s) {_numbers(lost)} pair with vertices '{state.alignment_mesh.name}' no "
+                             f"longer has (it has {len(V):,}): pick them again.")
         x = np.array([(p.u, p.v) for p in points])
+        outside = [i + 1 for i, (u, v) in enumerate(x) if not (-0.01 * width <= u <= 1.01 * width
+                                                               and -0.01 * height <= v <= 1.01 * height)]
+        if outside:
+            raise EStopError(f"Image point(s) {_numbers(outside)} lie outside the {width}x{height} frame: points are "
+                             "pixels from the frame's top-left corner.")
+        M = np.array(state.alignment_mesh.matrix_world)
+        X = (V @ M[:3, :3].T + M[:3, 3])[[p.vertex for p in points]]
         solution = solve_camera(x, X, (width, height), self.focal_px or None)
+        warning = _alignment_warning(solution, width)
 
         spec = blender_camera(solution.K, solution.R, solution.t, width, height)
         data = camera.data
@@ -92,8 +108,31 @@ class ESTOPMOTION_OT_align_camera(EStopOperator, bpy.types.Operator):
         for point, error in zip(points, solution.errors_px):
             point.error_px = float(error)
         state.last_alignment_rms = solution.rms_px
-        self.report({'INFO'}, f"Camera aligned: {solution.rms_px:.2f} px RMS over {len(points)} points, "
-                              f"focal length {solution.focal_px:.0f} px")
+        state.last_alignment_warning = warning
+        self.report({'WARNING'} if warning else {'INFO'},
+                    warning or f"Camera aligned: {solution.rms_px:.2f} px RMS over {len(points)} points, "
+                               f"focal length {solution.focal_px:.0f} px")
+
+
+MIN_FOCAL, MAX_FOCAL = 0.1, 50.0  # focal lengths in frame widths: a 170-degree fisheye to a 1.1-degree telephoto
+
+
+def _numbers(numbers, shown=6):
+    return ", ".join(map(str, numbers[:shown])) + (f" and {len(numbers) - shown} more" if len(numbers) > shown else "")
+
+
+def _alignment_warning(solution, width):
+    """What the solve's figures say is off (pairs that disagree, an unlikely lens), or ""."""
+    allowed = max(3.0, 0.002 * width)  # a few pixels: what careful clicks on a frame of this size reach
+    if solution.rms_px > allowed:
+        worst = np.argsort(solution.errors_px)[::-1][:3]
+        named = ", ".join(f"{i + 1} ({solution.errors_px[i]:.0f} px)" for i in worst)
+        return (f"Camera aligned, but {solution.rms_px:.1f} px RMS: some pairs do not match. Worst: {named}; "
+                "check those clicks and their vertices.")
+    if not MIN_FOCAL * width <= solution.focal_px <= MAX_FOCAL * width:
+        return (f"Camera aligned, but with a focal length of {solution.focal_px:.0f} px on a {width} px wide frame, "
+                "which no lens has: spread the points in depth too, or give the focal length.")
+    return ""
 
 
 def _frame_size(scene, camera):

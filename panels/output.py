@@ -24,6 +24,8 @@ class ESTOPMOTION_PT_output(EStopPanel, bpy.types.Panel):
         row.operator("estopmotion.align_camera", icon='VIEW_CAMERA')
         if state.last_alignment_rms:
             row.label(text=f"{state.last_alignment_rms:.2f} px RMS")
+        if state.last_alignment_warning:
+            box.label(text=state.last_alignment_warning, icon='ERROR')
         col = layout.column(align=True)
         col.prop(state, "plate_inbetweens", text="")
         if state.plate_inbetweens == 'CLEAN':
