@@ -52,8 +52,12 @@ class ESTOPMOTION_OT_export_game(EStopOperator, bpy.types.Operator):
                     # morph weights are sampled per frame; each sample holds until the next
                     export_sampling_interpolation_fallback='STEP')
             elif self.format == 'FBX':
+                # The scene's own animation stack: the per-action and NLA stacks only carry objects'
+                # actions, never a shape-key (Key) action. Weights sampled every frame, unsimplified.
                 bpy.ops.export_scene.fbx(filepath=path, use_selection=True, object_types={'MESH'},
-                                         bake_anim=True, add_leaf_bones=False)
+                                         bake_anim=True, bake_anim_use_all_actions=False,
+                                         bake_anim_use_nla_strips=False, bake_anim_step=1.0,
+                                         bake_anim_simplify_factor=0.0, add_leaf_bones=False)
             else:
                 bpy.ops.wm.obj_export(filepath=path, export_selected_objects=True, export_animation=True,
                                       start_frame=scene.frame_start, end_frame=scene.frame_end,

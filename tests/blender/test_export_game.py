@@ -76,16 +76,29 @@ def _accessor(gltf, binary, index):
     return np.frombuffer(binary, dtype=np.float32, count=accessor["count"] * width, offset=start)
 
 
-def test_fbx_has_blend_shapes(keyed_blob, tmp_path):
+def _weights(key, frames):
+    """{shape key: its weight at each frame} from the key's animation."""
+    from estopmotion.estopmotion_addon.shape_key_animation import channelbag
+
+    bag = channelbag(key)
+    assert bag is not None, "the shape keys have no animation"
+    return {c.data_path: [round(c.evaluate(f), 4) for f in frames] for c in bag.fcurves}
+
+
+def test_fbx_has_blend_shapes_and_their_stepped_animation(keyed_blob, tmp_path):
     source, poses = keyed_blob
+    frames = range(1, 5)
+    weights = _weights(source.data.shape_keys, frames)
+    assert weights['key_blocks["EStop 0.333"].value'] == [0, 1, 0, 0]  # one pose per frame, on ones
     bpy.ops.estopmotion.export_game(filepath=str(tmp_path / "blob.fbx"), format='FBX')
     bpy.ops.wm.read_homefile(use_empty=True)
-    bpy.ops.import_scene.fbx(filepath=str(tmp_path / "blob.fbx"))
+    bpy.ops.import_scene.fbx(filepath=str(tmp_path / "blob.fbx"), anim_offset=0.0)
     imported = next(o for o in bpy.context.scene.objects if o.type == 'MESH')
     blocks = imported.data.shape_keys.key_blocks
     assert [b.name for b in blocks][1:] == list(poses)[1:]
     for block, original in zip(blocks, poses.values()):
         assert _same_points(_world(imported, _points(block)), original, tol=1e-3)
+    assert _weights(imported.data.shape_keys, frames) == weights
 
 
 def test_obj_sequence_has_one_mesh_per_frame(keyed_blob, tmp_path):
