@@ -31,7 +31,7 @@ extension = load_from_source()
 
 from core.procedural import tentacle_character  # noqa: E402
 from panel_drawing import draw_panels, labels  # noqa: E402
-from scene_helpers import mesh_object, select_pair  # noqa: E402
+from scene_helpers import clicks_on_frame, mesh_object, select_pair  # noqa: E402
 
 folder = pathlib.Path(sys.argv[1])
 result = {}
@@ -60,12 +60,9 @@ scene.camera = camera
 camera.location, camera.rotation_euler = (0.0, -8.0, 0.5), (1.5, 0.0, 0.0)
 bpy.context.view_layer.update()  # the camera's matrix_world
 scene.render.resolution_x, scene.render.resolution_y = 320, 240
-from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
-
 bpy.context.view_layer.objects.active = rest
-for i in range(0, len(V0), len(V0) // 10):
-    ndc = world_to_camera_view(scene, camera, rest.matrix_world @ rest.data.vertices[i].co)
-    bpy.ops.estopmotion.add_image_point(u=ndc.x * 320, v=(1 - ndc.y) * 240, vertex=i)
+for u, v, i in clicks_on_frame(rest, 10):
+    bpy.ops.estopmotion.add_image_point(u=u, v=v, vertex=i)
 focal = camera.data.lens / camera.data.sensor_width * 320
 attempt("align_camera_known_focal", lambda: bpy.ops.estopmotion.align_camera(focal_px=focal))
 result["align_rms_px"] = scene.estopmotion.last_alignment_rms

@@ -31,6 +31,20 @@ def shape_key_positions(obj, name):
     return co.reshape(-1, 3).astype(np.float64)
 
 
+def clicks_on_frame(obj, count, seed=0):
+    """``count`` (u, v, vertex) image points of ``obj``'s vertices that the scene camera sees, in
+    pixels of the render size from the top-left corner, as an artist would click them."""
+    from bpy_extras.object_utils import world_to_camera_view
+
+    scene = bpy.context.scene
+    bpy.context.view_layer.update()  # the camera's matrix_world
+    width, height = scene.render.resolution_x, scene.render.resolution_y
+    ndc = np.array([world_to_camera_view(scene, scene.camera, obj.matrix_world @ v.co)[:2] for v in obj.data.vertices])
+    seen = np.flatnonzero((ndc > 0.05).all(axis=1) & (ndc < 0.95).all(axis=1))
+    chosen = np.random.default_rng(seed).choice(seen, count, replace=False)
+    return [(ndc[i, 0] * width, (1 - ndc[i, 1]) * height, int(i)) for i in chosen]
+
+
 def _values(struct, seen):
     """Every property of ``struct``, into its property groups and collections, by value."""
     if struct.as_pointer() in seen:

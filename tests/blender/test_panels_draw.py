@@ -6,7 +6,7 @@ import pytest
 
 from core.procedural import tentacle_character
 from panel_drawing import DrawError, draw_panels, labels
-from scene_helpers import differences, mesh_object, scene_state, select_pair
+from scene_helpers import clicks_on_frame, differences, mesh_object, scene_state, select_pair
 
 
 @pytest.fixture
@@ -93,12 +93,10 @@ def test_every_panel_draws_in_the_states_an_artist_meets(panels, tmp_path):
     assert bpy.ops.estopmotion.setup_compositing(plate=str(folder / "photo_00.png")) == {'FINISHED'}
     drawn(panels)
 
-    from bpy_extras.object_utils import world_to_camera_view
     bpy.context.view_layer.objects.active = rest
     scene.render.resolution_x, scene.render.resolution_y = 32, 24
-    for i in range(0, len(V0), len(V0) // 8):
-        ndc = world_to_camera_view(scene, camera, rest.matrix_world @ rest.data.vertices[i].co)
-        bpy.ops.estopmotion.add_image_point(u=ndc.x * 32, v=(1 - ndc.y) * 24, vertex=i)
+    for u, v, i in clicks_on_frame(rest, 8):
+        bpy.ops.estopmotion.add_image_point(u=u, v=v, vertex=i)
     assert bpy.ops.estopmotion.align_camera() == {'FINISHED'}
     assert any(text.endswith("px RMS") for text in drawn(panels))
 
