@@ -4,9 +4,7 @@ PY313 ?= $(shell PYENV_VERSION=3.13.0 pyenv which python 2>/dev/null || command 
 PY311 ?= $(shell PYENV_VERSION=3.11.7 pyenv which python 2>/dev/null || command -v python3.11)
 VENV52 := .venv/bpy52
 VENV45 := .venv/bpy45
-BLENDER_EXT = $(VENV52)/bin/python $(wildcard $(VENV52)/lib/python3.13/site-packages/bpy/*/scripts/addons_core/bl_pkg/cli/blender_ext.py)
 PYTEST_ARGS ?=
-VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' blender_manifest.toml)
 
 .PHONY: setup test demo bench bench-nricp bench-camera bench-recon extension clean
 setup: $(VENV52)/.installed $(VENV45)/.installed
@@ -23,14 +21,11 @@ $(VENV45)/.installed: requirements/bpy45.txt
 	$(VENV45)/bin/pip install --quiet -r $<
 	touch $@
 
-# dist/estopmotion-<version>-<platform>.zip for linux-x64, windows-x64, macos-arm64,
-# built and validated by Blender's own extension tool.
+# dist/estopmotion-<version>-<blender line>-<platform>.zip: blender4.5 (Python 3.11 wheels) and
+# blender5 (Python 3.13 wheels), each for linux-x64, windows-x64 and macos-arm64, built and
+# validated by Blender's own extension tool.
 extension: $(VENV52)/.installed
-	$(VENV52)/bin/python scripts/fetch_wheels.py
-	rm -f dist/estopmotion-*.zip
-	mkdir -p dist
-	$(BLENDER_EXT) build --source-dir . --output-dir dist --split-platforms
-	for zip in dist/estopmotion-$(VERSION)-*.zip; do $(BLENDER_EXT) validate "$$zip" || exit 1; done
+	$(VENV52)/bin/python scripts/build_extension.py
 
 # The whole suite against Blender 5.2 (Python 3.13) and Blender 4.5 (Python 3.11).
 test: setup extension
@@ -57,4 +52,4 @@ bench-nricp: $(VENV52)/.installed
 	$(VENV52)/bin/python scripts/bench_nricp.py --memory
 
 clean:
-	rm -rf dist out wheels
+	rm -rf dist out wheels build

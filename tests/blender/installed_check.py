@@ -7,10 +7,20 @@ import sys
 
 import bpy
 
-zip_path = sys.argv[1]
+import time  # noqa: E402
+
+zip_path, other_line_zip = sys.argv[1], sys.argv[2]
+try:  # the other Blender line's zip: Blender must refuse it (its Blender versions exclude this one)
+    bpy.ops.extensions.package_install_files(filepath=other_line_zip, repo="user_default")
+except RuntimeError:
+    pass
+extensions = bpy.utils.user_resource('EXTENSIONS', path="user_default")
+other_line_installed = os.path.isdir(os.path.join(extensions, "estopmotion"))
+start = time.perf_counter()
 result = bpy.ops.extensions.package_install_files(
     filepath=zip_path, repo="user_default", enable_on_install=True
 )
+install_seconds = time.perf_counter() - start
 import addon_utils  # noqa: E402  (Blender's own module, available once bpy is)
 
 module_name = "bl_ext.user_default.estopmotion"
@@ -60,6 +70,7 @@ print("RESULT " + json.dumps({
     "operator_module": operator_module, "scipy": scipy.__file__, "igl": igl.__file__,
     "pycolmap": pycolmap.__file__, "camera_rms": camera.rms_px, "pymeshlab": pymeshlab.__file__,
     "cleaned": sorted(cleaned), "cleaned_faces": cleaned_faces, "colmap_binary": prefs.colmap_binary,
+    "install_seconds": install_seconds, "other_line_installed": other_line_installed,
 }))
 sys.stdout.flush()
 os._exit(0)  # see tests/conftest.py: bpy 4.5 can hang in its exit handlers
