@@ -29,6 +29,12 @@ from .ordering import nested_dissection_order
 # Relative size below which a triangle counts as degenerate (its normal and
 # affine map are numerically meaningless), measured against diagonal**2.
 _DEGENERATE_AREA = 1e-14
+# Stillness: a vertex moving d between the key poses is held in place with weight
+# exp(-(d / (STILL_SCALE * diagonal))^2): 0.78 at 0.1 % of the figure's size, 0.02 at 0.4 %.
+STILL_SCALE = 0.002
+STILL_FLOOR = 1e-3  # relative weight every vertex keeps: with nothing still, the area-weighted centroid
+STILL_PIN = 0.5  # how hard a still vertex is held, against the Laplacian's mean diagonal (0.2-2 all
+# keep still parts within 0.03 % with less distortion than without: bench_arap's still-parts table)
 # Weight of the uniform-Laplacian term that keeps the system positive definite
 # where degenerate faces leave vertices unconstrained. It pulls only towards the
 # linear interpolation, which is exact at both ends, so endpoints stay exact.
@@ -48,10 +54,12 @@ class ArapInterpolator:
     Both poses share ``faces``. Construction does all the per-pair work (affine
     maps, polar decompositions, consistent rotation branches, the factorisation);
     ``interpolator(t)`` then returns the ``(N, 3)`` vertices at ``t`` in [0, 1], and
-    ``interpolator.many(ts)`` several poses with one batched solve.
+    ``interpolator.many(ts)`` several poses with one batched solve. ``keep_still``: what does not
+    move between the key poses stays in place (else each part follows its centroid, the
+    baseline the benchmark compares with).
     """
 
-    def __init__(self, source_vertices, target_vertices, faces):
+    def __init__(self, source_vertices, target_vertices, faces, keep_still=True):
         V0 = as_vertices(source_vertices, "source")
         V1 = as_vertices(target_vertices, "target")
         if V0.shape != V1.shape:
@@ -75,15 +83,23 @@ class ArapInterpolator:
         adjacency = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
         n_comp, component = csgraph.connected_components(adjacency, directed=False)
 
-        # Translation: each connected component follows its linearly
-        # interpolated area-weighted centroid. One vertex per component is held
-        # only as a gauge during the solve; the centroid shift afterwards makes
-        # the result independent of which vertex that was. Vertices in no face
-        # have no shape to keep and move linearly.
+        # Translation. What stays in place between the key poses (planted feet, a body while
+        # only an arm moves) stays in place in the in-betweens: those vertices are pinned in
+        # the solve, and each component is shifted so that its vertices, weighted by area and
+        # stillness, keep their place on the linear path. Where nothing is still the weights
+        # are the areas: the component follows its interpolated centroid. A component without
+        # still vertices holds one vertex as a gauge during the solve (the shift afterwards
+        # makes the result independent of which). Vertices in no face move linearly.
         referenced = np.zeros(n, dtype=bool)
         referenced[Fw.ravel()] = True
+        stillness = np.exp(-(np.linalg.norm(V1[keep] - V0[keep], axis=1) / (STILL_SCALE * diagonal)) ** 2)
+        stillness *= keep_still
+        # no stiller than its neighbourhood: a lone vertex that happens to be back in its place is no anchor
+        ring = (adjacency + adjacency.T + sp.eye(n)).tocsr()
+        stillness = np.minimum(stillness, (ring @ stillness) / np.asarray(ring.sum(axis=1)).ravel())
+        pinned = np.bincount(component, weights=stillness * referenced, minlength=n_comp) >= 1.0
         gauge = np.full(n_comp, -1)
-        candidates = np.flatnonzero(referenced)[::-1]
+        candidates = np.flatnonzero(referenced & ~pinned[component])[::-1]
         gauge[component[candidates]] = candidates
         known = np.union1d(np.flatnonzero(~referenced), gauge[gauge >= 0])
         unknown = np.setdiff1d(np.arange(n), known)
@@ -135,16 +151,24 @@ class ArapInterpolator:
         uniform = sp.diags(np.asarray(adjacency.sum(axis=1)).ravel()) - adjacency
         scale = L.diagonal().mean() if len(Fs) else 1.0
         m = self._n_unknown
-        system = (L + _REGULARISATION * scale * uniform).tocsc()[:m, :m]
+        # Still vertices are pinned to their place (the correction to the linear path pulled to
+        # zero there), so the solve cannot bend what the key poses keep still.
+        stillness = stillness[order]
+        pin = sp.diags(STILL_PIN * scale * np.where(pinned[component], stillness, 0.0))
+        system = (L + _REGULARISATION * scale * uniform + pin).tocsc()[:m, :m]
         # SPD, already in a fill-reducing order: a Cholesky factorisation in LU form.
         self._lu = splu(system, permc_spec="NATURAL", diag_pivot_thresh=0.0,
                         options={"SymmetricMode": True}) if m else None
 
         mass = vertex_areas(W0, Fw) + vertex_areas(W1, Fw)
         comp_mass = np.bincount(component, weights=mass, minlength=n_comp)
-        self._mass = np.where(comp_mass[component] > 0, mass, 1.0)  # all-degenerate parts: plain mean
+        mass = np.where(comp_mass[component] > 0, mass, 1.0)  # all-degenerate parts: plain mean
+        # What stays in place between the key poses (planted feet, a body while an arm moves)
+        # anchors each in-between: vertices weigh by their area and by how little they move.
+        # Where everything moves the floor leaves the plain area weights: the centroid rule.
+        self._anchor = mass * (stillness + STILL_FLOOR)
         self._component, self._n_comp = component, n_comp
-        self._comp_mass = np.bincount(component, weights=self._mass, minlength=n_comp)
+        self._comp_anchor = np.bincount(component, weights=self._anchor, minlength=n_comp)
 
     def __call__(self, t):
         return self.many([t])[0]
@@ -171,11 +195,14 @@ class ArapInterpolator:
         for i, t in enumerate(ts):
             X[:m] = solution[:, 3 * i:3 * i + 3]
             X[m:] = 0.0
-            shift = np.stack(
-                [np.bincount(self._component, weights=self._mass * X[:, c], minlength=self._n_comp)
-                 for c in range(3)], axis=1,
-            ) / self._comp_mass[:, None]
-            X -= shift[self._component]
+            # Each component is shifted so its anchor vertices (the still ones, weighted) keep
+            # their place on the linear path, the correction's anchor-weighted mean made zero.
+            if self._n_comp == 1:
+                X -= (self._anchor @ X) / self._comp_anchor[0]
+            else:
+                shift = np.stack([np.bincount(self._component, weights=self._anchor * X[:, c],
+                                              minlength=self._n_comp) for c in range(3)], axis=1)
+                X -= (shift / self._comp_anchor[:, None])[self._component]
             X += (1.0 - t) * self._W0
             X += t * self._W1
             out[i] = X[self._to_internal]

@@ -116,6 +116,20 @@ def distortion_report(frames, ts, source_vertices, target_vertices, faces, edge_
                             np.array(edge) if edge_lengths else None)
 
 
+def still_part_drift(frames, ts, source_vertices, target_vertices, still=0.001):
+    """The largest drift, as a fraction of the diagonal, of the vertices that move less than
+    ``still`` of the diagonal between the key poses, from where they are in the linear
+    interpolation (their place, give or take that little move), over all in-betweens.
+    None when no vertex is that still."""
+    V0, V1 = np.asarray(source_vertices, dtype=np.float64), np.asarray(target_vertices, dtype=np.float64)
+    diagonal = max(np.linalg.norm(V0.max(axis=0) - V0.min(axis=0)), np.linalg.norm(V1.max(axis=0) - V1.min(axis=0)))
+    keep = np.linalg.norm(V1 - V0, axis=1) < still * diagonal
+    if not keep.any():
+        return None
+    drift = [np.linalg.norm(X[keep] - ((1 - t) * V0[keep] + t * V1[keep]), axis=1).max() for X, t in zip(frames, ts)]
+    return float(max(drift)) / diagonal
+
+
 def heat_colours(values, high):
     """RGBA rows of a heat map (libigl's jet): 0 blue, ``high`` and beyond red."""
     x = np.clip(np.asarray(values, dtype=np.float64) / max(high, 1e-300), 0.0, 1.0)

@@ -313,3 +313,23 @@ def _figure_colours(V, surface, dark, rng):
             near = np.linalg.norm(V - centre, axis=1) < radius
             colours[near] = (0.015, 0.012, 0.01)
     return np.clip(colours, 0.0, 1.0)
+
+
+def arm_raised(build="biped", seed=0, degrees=70.0, resolution=96):
+    """A key-pose pair of one clay figure (``clay_figure``) in which only its right arm moves: it
+    turns ``degrees`` up about the shoulder, and nothing else moves. Skinned by part: each vertex
+    follows the arm by its soft membership of the arm and hand against every other part.
+    Returns ``(rest vertices, posed vertices, faces)``."""
+    V, F, _ = clay_figure(build, "plain", seed, resolution)
+    parts, _, _ = _figure_parts(build, np.random.default_rng([seed, BUILDS.index(build)]))
+    arm = next(i for i, p in enumerate(parts[:-1]) if p[0] == "c" and p[1][0] > 0 and parts[i + 1][0] == "e"
+               and np.allclose(parts[i + 1][1], p[2]) and np.allclose(parts[i + 1][2], 0.085))
+    distance = np.stack([_sdf_ellipsoid(V, *p[1:]) if p[0] == "e" else _sdf_capsule(V, *p[1:]) for p in parts])
+    closeness = np.exp(-(distance - distance.min(axis=0)) / 0.02)  # a soft choice of the nearest part
+    weight = closeness[arm:arm + 2].sum(axis=0) / closeness.sum(axis=0)
+    weight[weight < 1e-6] = 0.0  # the far body does not move at all
+    shoulder = np.asarray(parts[arm][1], dtype=np.float64)
+    angle = np.radians(degrees)
+    turn = np.array([[np.cos(angle), 0.0, -np.sin(angle)], [0.0, 1.0, 0.0], [np.sin(angle), 0.0, np.cos(angle)]])
+    turned = (V - shoulder) @ turn.T + shoulder  # about the y axis: the arm (along +x, down) comes up
+    return V, V + weight[:, None] * (turned - V), F

@@ -16,8 +16,8 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "scripts"))
 
 from core.arap import ArapInterpolator, linear_interpolate  # noqa: E402
-from core.metrics import distortion_report  # noqa: E402
-from core.procedural import tentacle_character  # noqa: E402
+from core.metrics import distortion_report, still_part_drift  # noqa: E402
+from core.procedural import arm_raised, tentacle_character  # noqa: E402
 
 SHARED = ROOT.parent / "shared" / "data" / "cheburashka"
 
@@ -50,6 +50,45 @@ def print_distortion(rows):
           f"{'vol sd':>10s} {'edge |mean|':>12s}")
     for name, method, am, asd, vm, vsd, em in rows:
         print(f"{name:34s} {method:7s} {am:12.3e} {asd:10.3e} {vm:12.3e} {vsd:10.3e} {em:12.3e}")
+
+
+def still_cases():
+    cases = [("tentacle curl 200 deg", *tentacle_character(200.0))]
+    if SHARED.exists():
+        import igl
+
+        V0, F = igl.read_triangle_mesh(str(SHARED / "cheburashka_rest.obj"))
+        for pose in ("01", "02", "03", "04"):
+            V1, _ = igl.read_triangle_mesh(str(SHARED / f"poses-2_cheburashka-{pose}.obj"))
+            cases.append((f"cheburashka rest -> poses-2/{pose}", V0, V1, F.astype(np.int64)))
+    for build, seed in (("biped", 0), ("stocky", 1), ("long_ears", 2), ("arm_on_body", 3)):
+        cases.append((f"{build} (seed {seed}): one arm up 70 deg", *arm_raised(build, seed)))
+    return cases
+
+
+def print_still_parts(steps=9):
+    """Issue 13: what does not move between the key poses stays still in the in-betweens."""
+    ts = np.arange(1, steps + 1) / (steps + 1)
+    print("Still parts: largest drift of the vertices that move < 0.1 % of the diagonal between the key poses,")
+    print("over the in-betweens, % of the diagonal; distortion (mean |relative change|) with still parts")
+    print("held, as a multiple of the centroid rule's (each part following its interpolated centroid)")
+    print(f"{'pair':40s} {'drift: centroid':>15s} {'still parts':>12s} {'area':>7s} {'volume':>7s}")
+    worst_drift, worst_area, worst_volume = 0.0, 0.0, 0.0
+    for name, V0, V1, F in still_cases():
+        runs = []
+        for keep_still in (False, True):
+            frames = ArapInterpolator(V0, V1, F, keep_still=keep_still).many(ts)
+            report = distortion_report(frames, ts, V0, V1, F, edge_lengths=False)
+            runs.append((still_part_drift(frames, ts, V0, V1), report.area_stats["mean_abs"],
+                         report.volume_stats["mean_abs"] if report.volume is not None else np.nan))
+        (d0, a0, v0), (d1, a1, v1) = runs
+        worst_drift = max(worst_drift, d1 or 0.0)
+        worst_area, worst_volume = max(worst_area, a1 / a0), max(worst_volume, v1 / v0)
+        shown = lambda d: "-" if d is None else f"{100 * d:.4f} %"  # noqa: E731
+        print(f"{name:40s} {shown(d0):>15s} {shown(d1):>12s} {a1 / a0:6.2f}x {v1 / v0:6.2f}x")
+    print(f"target: drift <= 0.05 %: worst {100 * worst_drift:.4f} % -> {'met' if worst_drift <= 5e-4 else 'MISSED'}; "
+          f"distortion within 5 % of the centroid rule's: worst area {worst_area:.2f}x, volume {worst_volume:.2f}x -> "
+          f"{'met' if max(worst_area, worst_volume) <= 1.05 else 'MISSED'}")
 
 
 def core_timing(label, V0, V1, F, steps):
@@ -115,6 +154,8 @@ def main():
     curl = [r for r in rows if r[0].startswith("synthetic") and r[1] == "ARAP"][0]
     print(f"target: curl mean |area| and |volume| <= 1e-4: area {curl[2]:.2e}, volume {curl[4]:.2e} -> "
           f"{'met' if max(curl[2], curl[4]) <= 1e-4 else 'MISSED'}")
+    print()
+    print_still_parts()
     print()
 
     print("Speed (best of 3)")

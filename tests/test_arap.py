@@ -3,8 +3,8 @@ import pytest
 
 from core.arap import ArapInterpolator, linear_interpolate, rotation_matrices, rotation_vectors
 from core.errors import EStopError
-from core.metrics import distortion_report
-from core.procedural import tentacle_character
+from core.metrics import distortion_report, still_part_drift
+from core.procedural import arm_raised, tentacle_character
 
 
 def diagonal(V):
@@ -54,6 +54,31 @@ def test_curl_beyond_180_degrees_keeps_area_and_volume():
     assert np.abs(arap.volume).max() <= 5e-4
     assert np.abs(linear.area).max() > 0.10
     assert np.abs(linear.volume).max() > 0.10
+
+
+def test_what_does_not_move_stays_still():
+    """The body of a curling tentacle, and of a figure raising one arm, stays where it is in the
+    in-betweens (the centroid rule moved it by 1.5 % and 0.28 % of the figure's size)."""
+    ts = np.arange(1, 10) / 10
+    for V0, V1, F in (tentacle_character(200.0, rings=48, segments=16), arm_raised("biped", 0, resolution=64)):
+        held = ArapInterpolator(V0, V1, F).many(ts)
+        centroid = ArapInterpolator(V0, V1, F, keep_still=False).many(ts)
+        assert still_part_drift(held, ts, V0, V1) <= 5e-4  # measured 0.003 % and 0.002 %
+        assert still_part_drift(centroid, ts, V0, V1) > 2e-3
+        held_report, centroid_report = (distortion_report(f, ts, V0, V1, F, edge_lengths=False) for f in (held, centroid))
+        assert held_report.volume_stats["mean_abs"] <= centroid_report.volume_stats["mean_abs"]
+        # area: the tentacle's no worse; the raised arm's 2.9x the centroid rule's 0.03 % (the shoulder
+        # takes what the held body no longer absorbs): measured in make bench, bounded here
+        assert held_report.area_stats["mean_abs"] <= max(1.05 * centroid_report.area_stats["mean_abs"], 1e-3)
+
+
+def test_with_nothing_still_each_part_follows_its_interpolated_centroid():
+    V0, V1, F = tentacle_character(120.0, rings=32, segments=12)
+    V1 = V1 @ rotation_matrices([[0.3, -0.2, 0.5]])[0].T + [2.0, 0.5, -1.0]  # the whole figure moves
+    for t in (0.3, 0.7):
+        X = ArapInterpolator(V0, V1, F)(t)
+        expected = (1 - t) * area_weighted_centroid(V0, F) + t * area_weighted_centroid(V1, F)
+        assert np.abs(area_weighted_centroid(X, F) - expected).max() <= 1e-3 * diagonal(V0)
 
 
 def test_curl_follows_the_real_curl_not_the_short_way():
