@@ -179,6 +179,8 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
                 "on its base), more overlap between neighbouring photos, or use Turntable mode with the photos per "
                 "turn (cameras from the turntable's equal steps), or give a calibration (Calibrated mode).")
         cams = upright_cameras(cams)
+        if options.mode == "TURNTABLE" and not np.isnan(reprojection):  # SfM's cameras, not the steps'
+            cams = turntable_frame(cams, paths)
     registered = len(cams)
     if registered < 0.7 * len(paths):
         warnings.append(
@@ -432,6 +434,20 @@ def upright_cameras(cams):
         R = np.eye(3)
     focus = _focus(cams)
     return [_moved(c, R, focus) for c in cams]
+
+
+def turntable_frame(cams, paths):
+    """Upright cameras of a turntable put in the frame the turntable's steps give (core.turntable):
+    the first photo's camera at azimuth 0 (on -Y), its distance to the point the cameras look at 1.
+    SfM leaves the turn and the scale free; in one frame, every key pose shot in the same booth
+    comes out in the same place, size and heading, as a shot's key poses must."""
+    first = next((c for c in cams if c["path"] == paths[0]), cams[0])
+    centre = _centre(first)
+    azimuth = np.arctan2(centre[0], -centre[1])
+    c, s = np.cos(azimuth), np.sin(azimuth)
+    turn = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # about Z by -azimuth
+    scale = 1.0 / np.linalg.norm(centre)
+    return [dict(cam, R=cam["R"] @ turn.T, t=scale * cam["t"]) for cam in cams]
 
 
 def _focus(cams):

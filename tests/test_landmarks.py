@@ -23,7 +23,7 @@ def test_bad_files_say_what_is_wrong(tmp_path):
     with pytest.raises(EStopError, match="not an E-StopMotion landmark file"):
         load_landmarks(tmp_path / "y.json")
     (tmp_path / "z.json").write_text(json.dumps({"format": "estopmotion-landmarks", "pairs": [{"source_index": 1}]}))
-    with pytest.raises(EStopError, match="malformed"):
+    with pytest.raises(EStopError, match="landmark 1 .* needs two vertex indices"):
         load_landmarks(tmp_path / "z.json")
 
 
