@@ -186,3 +186,16 @@ def test_a_consensus_hull_keeps_what_one_bad_silhouette_cuts_away():
     assert consensus > 0.97 * true_hull   # two of 24 may disagree: nothing is cut
     # its price: what only one or two views carve stays (measured 12 % more volume at 64 voxels)
     assert consensus < 1.2 * true_hull and abs(consensus - price) < 0.03 * true_hull
+
+
+def test_sfm_cameras_of_a_turntable_land_in_the_frame_of_its_steps():
+    """SfM leaves the turn and the scale of a ring free; key poses of one booth need one frame."""
+    from core.reconstruct import _centre, turntable_frame
+    from core.turntable import ring_of_cameras
+
+    solved = ring_of_cameras(8, 20.0, 3.7, 0.0, 0.9, 1, 800.0, 640, 480)  # another turn and size
+    for i, camera in enumerate(solved):
+        camera["path"] = f"photo{i}.png"
+    placed = turntable_frame(solved, [c["path"] for c in solved])
+    steps = ring_of_cameras(8, 20.0, 1.0, 0.0, 0.0, 1, 800.0, 640, 480)
+    assert np.abs(np.array([_centre(c) for c in placed]) - np.array([_centre(c) for c in steps])).max() < 1e-9
