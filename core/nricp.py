@@ -328,7 +328,8 @@ def _landmark_pairs(landmarks, n_source, n_target):
         if (counts > 1).any():
             vertex = values[counts > 1][0]
             numbers = np.flatnonzero(pairs[:, side] == vertex) + 1
-            raise EStopError(f"Landmarks {', '.join(map(str, numbers))} all use {name} vertex {vertex}: each pair "
+            raise EStopError(f"Landmarks {', '.join(map(str, numbers))} {'both' if len(numbers) == 2 else 'all'} use "
+                             f"{name} vertex {vertex}: each pair "
                              "needs its own vertices. Remove the repeats or pick them again.")
     return pairs
 

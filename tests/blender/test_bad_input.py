@@ -109,7 +109,7 @@ def test_a_zero_scale_object_is_refused(pair, which):
     refused(lambda: bpy.ops.estopmotion.interpolate(steps=1), f"'{name}' has zero scale")
 
 
-@pytest.mark.parametrize("pairs, gist", [([(0, 0), (0, 0), (30, 30), (60, 60)], "Landmarks 1, 2 all use source vertex 0"),
+@pytest.mark.parametrize("pairs, gist", [([(0, 0), (0, 0), (30, 30), (60, 60)], "Landmarks 1, 2 both use source vertex 0"),
                                          ([(0, 0), (10, 0), (20, 0), (60, 60)], "Landmarks 1, 2, 3 all use target vertex 0")])
 def test_degenerate_landmarks_are_refused(pair, pairs, gist):
     for s, t in pairs:
