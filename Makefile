@@ -32,7 +32,8 @@ test: setup extension
 	$(VENV52)/bin/python -m pytest -q --durations=15 $(PYTEST_ARGS) tests
 	$(VENV45)/bin/python -m pytest -q --durations=15 $(PYTEST_ARGS) tests
 
-# The main job, headless, on the built-in character: out/demo.blend and out/demo.png.
+# The whole job, headless, on the built-in character: booth photos of three key poses to a
+# composited shot (out/demo.blend, out/shot/####.png, out/demo.png, out/summary.json).
 demo: $(VENV52)/.installed
 	$(VENV52)/bin/python scripts/demo.py --output out
 

@@ -315,21 +315,48 @@ def _figure_colours(V, surface, dark, rng):
     return np.clip(colours, 0.0, 1.0)
 
 
-def arm_raised(build="biped", seed=0, degrees=70.0, resolution=96):
-    """A key-pose pair of one clay figure (``clay_figure``) in which only its right arm moves: it
-    turns ``degrees`` up about the shoulder, and nothing else moves. Skinned by part: each vertex
-    follows the arm by its soft membership of the arm and hand against every other part.
-    Returns ``(rest vertices, posed vertices, faces)``."""
-    V, F, _ = clay_figure(build, "plain", seed, resolution)
+
+def _rotation(axis, degrees):
+    a = np.radians(degrees)
+    c, s = np.cos(a), np.sin(a)
+    if axis == "y":
+        return np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]])
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def figure_poses(build="biped", surface="plain", seed=0, poses=({},), resolution=96):
+    """Key poses of one clay figure (``clay_figure``) sharing its connectivity, skinned by part: a
+    vertex follows a posed part by its soft membership of that part against every other part.
+    Each pose is a dict: ``arm`` turns the right arm that many degrees up about its shoulder,
+    ``head`` turns the head (and ears) that many degrees about the vertical through the neck.
+    Returns ``(list of vertices per pose, faces, colours)``; ``{}`` is the figure as modelled."""
+    V, F, colours = clay_figure(build, surface, seed, resolution)
     parts, _, _ = _figure_parts(build, np.random.default_rng([seed, BUILDS.index(build)]))
-    arm = next(i for i, p in enumerate(parts[:-1]) if p[0] == "c" and p[1][0] > 0 and parts[i + 1][0] == "e"
-               and np.allclose(parts[i + 1][1], p[2]) and np.allclose(parts[i + 1][2], 0.085))
     distance = np.stack([_sdf_ellipsoid(V, *p[1:]) if p[0] == "e" else _sdf_capsule(V, *p[1:]) for p in parts])
     closeness = np.exp(-(distance - distance.min(axis=0)) / 0.02)  # a soft choice of the nearest part
-    weight = closeness[arm:arm + 2].sum(axis=0) / closeness.sum(axis=0)
-    weight[weight < 1e-6] = 0.0  # the far body does not move at all
-    shoulder = np.asarray(parts[arm][1], dtype=np.float64)
-    angle = np.radians(degrees)
-    turn = np.array([[np.cos(angle), 0.0, -np.sin(angle)], [0.0, 1.0, 0.0], [np.sin(angle), 0.0, np.cos(angle)]])
-    turned = (V - shoulder) @ turn.T + shoulder  # about the y axis: the arm (along +x, down) comes up
-    return V, V + weight[:, None] * (turned - V), F
+    closeness /= closeness.sum(axis=0)
+    arm = next(i for i, p in enumerate(parts[:-1]) if p[0] == "c" and p[1][0] > 0 and parts[i + 1][0] == "e"
+               and np.allclose(parts[i + 1][1], p[2]) and np.allclose(parts[i + 1][2], 0.085))
+    head = 1  # after the body: the head, then the ears are the parts whose base sits on it
+    ears = [i for i, p in enumerate(parts) if p[0] == "c" and np.linalg.norm(np.asarray(p[1]) - parts[head][1])
+            < 1.2 * max(parts[head][2])]
+    groups = {"arm": ([arm, arm + 1], np.asarray(parts[arm][1], dtype=np.float64), "y"),
+              "head": ([head, *ears], np.asarray(parts[head][1], dtype=np.float64) - (0, 0, parts[head][2][2]), "z")}
+    posed = []
+    for pose in poses:
+        X = V.copy()
+        for name, degrees in pose.items():
+            members, pivot, axis = groups[name]
+            weight = closeness[members].sum(axis=0)
+            weight[weight < 1e-6] = 0.0  # the far body does not move at all
+            turned = (V - pivot) @ _rotation(axis, degrees).T + pivot
+            X += weight[:, None] * (turned - V)
+        posed.append(X)
+    return posed, F, colours
+
+
+def arm_raised(build="biped", seed=0, degrees=70.0, resolution=96):
+    """A key-pose pair of one clay figure in which only its right arm moves, ``degrees`` up about
+    the shoulder (``figure_poses``). Returns ``(rest vertices, posed vertices, faces)``."""
+    (V0, V1), F, _ = figure_poses(build, "plain", seed, ({}, {"arm": degrees}), resolution)
+    return V0, V1, F

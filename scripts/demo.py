@@ -1,70 +1,194 @@
-"""The main job, headless, on the built-in character (``make demo``).
+"""The product's main job end to end, headless, through its operators (``make demo``).
 
-Builds the procedural plasticine blob in two key poses (its tentacle curls by
-200 degrees), runs ``bpy.ops.estopmotion.interpolate`` exactly as a pipeline
-script would, and writes ``demo.blend`` (the in-betweens as stepped shape keys)
-and ``demo.png`` (a contact sheet of every pose, rendered with Workbench).
+A procedural clay figure (a little dark paint round the eyes and on the boots) in three key poses
+(it raises its right arm, then waves it lower while turning its head):
 
-    python scripts/demo.py --output out          # with the bpy module
+1. each pose is photographed on a turntable in a virtual booth (Cycles), and one original frame
+   of each pose is shot by a fixed film camera on a little set, with a clean plate;
+2. each pose is reconstructed from its photos (Turntable mode) and cleaned;
+3. landmarks are picked as an artist would (vertex pairs at the head, hands, feet and so on), the
+   first pose is registered onto the others and the shot's in-betweens are made, on twos;
+4. the scene camera is aligned to the first original frame from clicked point pairs, and the
+   renders are composited over the original frames (the clean plate under the in-betweens);
+5. the shot is rendered.
+
+Writes ``demo.blend``, ``shot/####.png`` and ``demo.png`` (the original key frames above the
+composited shot) and prints each step's figure and time.
+
+    python scripts/demo.py --output out [--quick]     # with the bpy module
     blender -b -P scripts/demo.py -- --output out
 """
 
 import argparse
+import json
 import os
 import pathlib
+import shutil
 import sys
+import time
 
 import bpy
 import numpy as np
-from mathutils import Vector
+from mathutils import Matrix
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from dev_extension import ROOT, load_from_source  # noqa: E402
 
-TILE = (320, 240)
-COLUMNS = 4
-CLAY = (0.80, 0.42, 0.28, 1.0)
+POSES = ({}, {"arm": 100.0}, {"arm": 55.0, "head": 35.0})  # rest; the arm up; waving lower, the head turned
+FULL = dict(width=640, height=480, per_ring=12, samples=4, stereo=True, steps=3, faces=8000)
+QUICK = dict(width=320, height=240, per_ring=6, samples=4, stereo=False, steps=2, faces=3000)
 
 
 def arguments():
     argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--output", default=str(ROOT / "out"), help="folder for demo.blend and demo.png")
-    parser.add_argument("--steps", type=int, default=9, help="number of in-betweens")
-    parser.add_argument("--curl", type=float, default=200.0, help="tentacle curl of the second pose, degrees")
+    parser.add_argument("--output", default=str(ROOT / "out"), help="folder for demo.blend, shot/ and demo.png")
+    parser.add_argument("--quick", action="store_true", help="fewer, smaller photos and no stereo (for the tests)")
     return parser.parse_args(argv)
 
 
-def add_mesh(name, V, F, material):
-    mesh = bpy.data.meshes.new(name)
-    mesh.from_pydata(V.tolist(), [], F.tolist())
-    mesh.shade_smooth()
-    mesh.materials.append(material)
-    obj = bpy.data.objects.new(name, mesh)
-    bpy.context.scene.collection.objects.link(obj)
-    return obj
+class Steps:
+    """Prints each step as it starts and its figures and time as it ends; keeps them for the summary."""
+
+    def __init__(self):
+        self.rows, self.start = [], time.perf_counter()
+
+    def run(self, name, fn):
+        print(f"[{time.perf_counter() - self.start:6.1f} s] {name} ...", flush=True)
+        began = time.perf_counter()
+        figures = fn()
+        seconds = time.perf_counter() - began
+        self.rows.append((name, figures, seconds))
+        print(f"[{time.perf_counter() - self.start:6.1f} s] {name}: {figures} ({seconds:.1f} s)", flush=True)
+        return figures
 
 
-def look_at(camera, target, direction, distance):
-    camera.location = Vector(target) + Vector(direction).normalized() * distance
-    camera.rotation_euler = (Vector(target) - camera.location).to_track_quat('-Z', 'Y').to_euler()
+def operator(call, **kwargs):
+    result = call(**kwargs)
+    if result != {'FINISHED'}:
+        sys.exit(f"{call.idname()} did not finish: {result}")
 
 
-def pose_bounds(obj):
-    """Bounding box (world space) over every shape key of ``obj``: the frame holds all poses."""
-    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
-    M = np.array(obj.matrix_world)
-    for block in obj.data.shape_keys.key_blocks:
-        co = np.empty(len(block.points) * 3, dtype=np.float32)
-        block.points.foreach_get("co", co)
-        V = co.reshape(-1, 3) @ M[:3, :3].T + M[:3, 3]
-        lo, hi = np.minimum(lo, V.min(axis=0)), np.maximum(hi, V.max(axis=0))
-    return lo, hi
+# --- the set and its photographs -----------------------------------------------------------------
+
+def film_camera(width, height):
+    """The animator's fixed camera on the set: front left, a little above the figure."""
+    from core.turntable import look_at_camera
+
+    return look_at_camera((-2.2, -4.6, 1.55), (0.0, 0.0, 0.85), 1.6 * width, width, height)
 
 
-def contact_sheet(paths, columns, out_path):
+def film_frames(folder, poses, F, colours, width, height, samples):
+    """One original frame per key pose and a clean plate (the set without the figure), Cycles."""
+    from booth_scene import _look_at, _material, _mesh_object, _place_camera
+
+    folder.mkdir(parents=True, exist_ok=True)
+    scene = bpy.data.scenes.new("EStop film set")
+    scene.render.engine, scene.cycles.device = 'CYCLES', 'CPU'
+    scene.cycles.samples, scene.cycles.use_denoising, scene.cycles.max_bounces = samples, True, 3
+    scene.view_settings.view_transform = 'Standard'
+    scene.render.image_settings.file_format = 'PNG'
+    scene.world = bpy.data.worlds.new("Set")
+    if bpy.app.version < (5, 0, 0):
+        scene.world.use_nodes = True
+    scene.world.node_tree.nodes["Background"].inputs["Color"].default_value = (0.35, 0.38, 0.42, 1.0)
+    table = _mesh_object(scene, "Table", [(-6, -6, 0), (6, -6, 0), (6, 6, 0), (-6, 6, 0)], [(0, 1, 2, 3)],
+                         _material("Table", rgb=(0.45, 0.32, 0.2)))
+    wall = _mesh_object(scene, "Wall", [(-6, 3, 0), (6, 3, 0), (6, 3, 6), (-6, 3, 6)], [(0, 1, 2, 3)],
+                        _material("Wall", rgb=(0.55, 0.6, 0.65)))
+    key = bpy.data.objects.new("Key", bpy.data.lights.new("Key", 'AREA'))
+    key.data.energy, key.data.size = 400.0, 2.0
+    key.matrix_world = Matrix.Translation((-3.0, -3.0, 4.0)) @ _look_at(np.array([3.0, 3.0, -3.2]))
+    scene.collection.objects.link(key)
+    camera = bpy.data.objects.new("Film camera", bpy.data.cameras.new("Film camera"))
+    scene.collection.objects.link(camera)
+    scene.camera = camera
+    _place_camera(scene, camera, film_camera(width, height))
+    figure = None
+    paths = []
+    for index, V in enumerate([*poses, None]):
+        if figure is not None:
+            bpy.data.objects.remove(figure)
+            figure = None
+        if V is not None:
+            figure = _mesh_object(scene, "Figure", V, F, _material("Clay", attribute="Col"))
+            figure.data.shade_smooth()
+            colour = figure.data.color_attributes.new("Col", 'FLOAT_COLOR', 'POINT')
+            colour.data.foreach_set("color", np.c_[colours, np.ones(len(colours))].astype(np.float32).ravel())
+        name = f"frame_{index + 1:04d}.png" if V is not None else "clean_plate.png"
+        scene.render.filepath = str(folder / name)
+        bpy.ops.render.render(write_still=True, scene=scene.name)
+        paths.append(folder / name)
+    for obj in (table, wall, key, camera):
+        bpy.data.objects.remove(obj)
+    bpy.data.scenes.remove(scene)
+    return paths[:-1], paths[-1]
+
+
+# --- figures of the result -----------------------------------------------------------------------
+
+def into_truth(obj, pose_name, true_cameras, V_true, F_true):
+    """The reconstructed mesh in the true figure's frame: its cameras onto the true cameras
+    (Procrustes), then the last bit fitted to the truth (the similarity is not in the photos)."""
+    import igl
+
+    from core.metrics import surface_samples
+
+    collection = bpy.data.collections[f"EStop Cameras {pose_name}"]
+    truth = {os.path.splitext(os.path.basename(c["path"]))[0]: c for c in true_cameras}
+    solved, known = [], []
+    for camera in collection.objects:
+        stem = camera.name[len(pose_name) + 1:]
+        if stem in truth:
+            solved.append(np.array(camera.matrix_world.translation))
+            known.append(-truth[stem]["R"].T @ truth[stem]["t"])
+    s, R, t = igl.procrustes(np.array(solved), np.array(known), True, False)
+    co = np.empty(3 * len(obj.data.vertices), dtype=np.float32)
+    obj.data.vertices.foreach_get("co", co)
+    F = np.array([tuple(p.vertices) for p in obj.data.polygons])
+    X = s * co.reshape(-1, 3).astype(np.float64) @ R + t
+    P = surface_samples(X, F, 20000)
+    similarity = (s, R, t)
+    for _ in range(10):
+        d2, _, closest = igl.point_mesh_squared_distance(P, V_true, F_true)
+        keep = d2 <= np.percentile(d2, 90)
+        s2, R2, t2 = igl.procrustes(P[keep], closest[keep], True, False)
+        P, X = s2 * P @ R2 + t2, s2 * X @ R2 + t2
+        similarity = (similarity[0] * s2, similarity[1] @ R2, similarity[2] * s2 @ R2 + t2)
+    return X, F, similarity
+
+
+def to_scan_frame(points, similarity):
+    """Points of the true frame in the reconstruction's frame (the inverse of ``into_truth``)."""
+    s, R, t = similarity
+    return (points - t) @ R.T / s
+
+
+def spread_points(V, count, seed=0):
+    """Farthest-point picks over the figure: head, hands, feet, ears and the like come first."""
+    rng = np.random.default_rng(seed)
+    chosen = [int(np.argmax(V[:, 2]))]
+    distance = np.linalg.norm(V - V[chosen[0]], axis=1)
+    while len(chosen) < count:
+        chosen.append(int(np.argmax(distance + 1e-9 * rng.random(len(V)))))
+        distance = np.minimum(distance, np.linalg.norm(V - V[chosen[-1]], axis=1))
+    return np.array(chosen)
+
+
+def shape_key(obj, name):
+    block = obj.data.shape_keys.key_blocks[name]
+    co = np.empty(3 * len(block.points), dtype=np.float32)
+    block.points.foreach_get("co", co)
+    return co.reshape(-1, 3).astype(np.float64)
+
+
+def contact_sheet(top, bottom, columns, out_path):
+    """The original key frames in the top row, the composited shot below, ``columns`` per row."""
     tiles = []
-    for path in paths:
+    for path in [*top, *([None] * (columns - len(top))), *bottom]:
+        if path is None:
+            tiles.append(None)
+            continue
         image = bpy.data.images.load(str(path))
         pixels = np.empty(image.size[0] * image.size[1] * 4, dtype=np.float32)
         image.pixels.foreach_get(pixels)
@@ -72,80 +196,202 @@ def contact_sheet(paths, columns, out_path):
         bpy.data.images.remove(image)
     h, w = tiles[0].shape[:2]
     rows = -(-len(tiles) // columns)
-    sheet = np.empty((rows * h, columns * w, 4), dtype=np.float32)
-    sheet[:] = tiles[0][0, 0]  # empty cells in the background colour
+    sheet = np.ones((rows * h, columns * w, 4), dtype=np.float32)
     for i, tile in enumerate(tiles):
-        r, c = divmod(i, columns)
-        # Blender's pixel rows run bottom-up: the first pose goes top-left.
-        y = (rows - 1 - r) * h
-        sheet[y:y + h, c * w:(c + 1) * w] = tile
+        if tile is not None:
+            r, c = divmod(i, columns)
+            y = (rows - 1 - r) * h  # Blender's pixel rows run bottom-up: the first row goes on top
+            sheet[y:y + h, c * w:(c + 1) * w] = tile
     image = bpy.data.images.new("contact sheet", columns * w, rows * h, alpha=True)
     image.pixels.foreach_set(sheet.ravel())
-    image.filepath_raw = str(out_path)
-    image.file_format = 'PNG'
+    image.filepath_raw, image.file_format = str(out_path), 'PNG'
     image.save()
+    bpy.data.images.remove(image)
 
+
+# --- the job ---------------------------------------------------------------------------------------
 
 def main():
+
+
     args = arguments()
+    settings = QUICK if args.quick else FULL
     out = pathlib.Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
     load_from_source()
-    from estopmotion.core.procedural import tentacle_character
+    from booth_scene import booth_photos
+
+    from core.meshcheck import bounding_box_diagonal
+    from core.metrics import compare_surfaces, distortion_report, still_part_drift
+    from core.procedural import figure_poses
+    from core.landmarks import LandmarkPair, save_landmarks
+
+    steps = Steps()
+    width, height, per_ring = settings["width"], settings["height"], settings["per_ring"]
+    rings = ((15.0, per_ring), (40.0, per_ring))
+    poses, F_true, colours = figure_poses("biped", "dark_paint", 0, POSES)
+    names = [f"Pose {chr(ord('A') + k)}" for k in range(len(poses))]
+    diagonal = bounding_box_diagonal(poses[0])
+
+    def photograph():
+        cameras = []
+        for name, V in zip(names, poses):
+            shot = booth_photos(V, F_true, colours, width, height, rings, samples=settings["samples"])
+            folder = out / "photos" / name.replace(" ", "_")
+            shutil.rmtree(folder, ignore_errors=True)
+            folder.mkdir(parents=True)
+            for camera in shot:  # only the photos: the booth's cache also keeps the exact masks
+                shutil.copy2(camera["path"], folder / os.path.basename(camera["path"]))
+            cameras.append([dict(c, path=str(folder / os.path.basename(c["path"]))) for c in shot])
+        frames, clean = film_frames(out / "frames", poses, F_true, colours, width, height, settings["samples"])
+        return cameras, frames, clean
 
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
-    clay = bpy.data.materials.new("Plasticine")
-    clay.diffuse_color = CLAY
-    rest, curled, faces = tentacle_character(args.curl)
-    source = add_mesh("Blob", rest, faces, clay)
-    target = add_mesh("Blob curled", curled, faces, clay)
-    target.location = (0.0, -3.5, 0.0)  # beside the source; the operator works in the source's space
-
-    scene.frame_start = scene.frame_end = 1  # the operator extends the range to fit its poses
-    # Exactly what a pipeline script does: select, make the source active, run.
-    target.select_set(True)
-    source.select_set(True)
-    bpy.context.view_layer.objects.active = source
-    result = bpy.ops.estopmotion.interpolate(steps=args.steps, frame_start=1, frame_step=1)
-    if result != {'FINISHED'}:
-        sys.exit(f"interpolation failed: {result}")
     state = scene.estopmotion
-    print(f"in-betweens: {args.steps}, mean area distortion {100 * state.last_area_distortion:.4f} %, "
-          f"volume {100 * state.last_volume_distortion:.4f} %")
+    true_cameras, frames, clean_plate = photograph_step(steps, photograph, len(poses), per_ring, width, height)
 
-    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
-    scene.collection.objects.link(camera)
-    scene.camera = camera
-    camera.data.type = 'ORTHO'
-    lo, hi = pose_bounds(source)
-    aspect = TILE[0] / TILE[1]
-    camera.data.ortho_scale = 1.15 * max(hi[0] - lo[0], (hi[1] - lo[1]) * aspect)
-    look_at(camera, (lo + hi) / 2, (0.0, -0.35, 1.0), 12.0)
-    scene.render.engine = 'BLENDER_WORKBENCH'
-    scene.display.shading.light = 'STUDIO'
-    scene.display.shading.color_type = 'MATERIAL'
-    scene.display.shading.show_cavity = True
-    scene.render.resolution_x, scene.render.resolution_y = TILE
-    scene.render.resolution_percentage = 100
-    scene.render.image_settings.file_format = 'PNG'
-    scene.render.film_transparent = False
-    scene.world = scene.world or bpy.data.worlds.new("World")
+    state.stereo = settings["stereo"]
+    scans, similarities = [], []
+    for name, cameras, V_true in zip(names, true_cameras, poses):
+        def reconstruct_pose(name=name, cameras=cameras, V_true=V_true):
+            operator(bpy.ops.estopmotion.import_photos, directory=os.path.dirname(cameras[0]["path"]), name=name,
+                     capture_mode='TURNTABLE', photos_per_turn=per_ring)
+            operator(bpy.ops.estopmotion.reconstruct, key_pose=name)
+            obj = state.key_poses[name].object
+            for other in scene.objects:
+                other.select_set(False)
+            bpy.context.view_layer.objects.active = obj
+            operator(bpy.ops.estopmotion.clean_mesh, target_faces=settings["faces"])
+            X, F, similarity = into_truth(obj, name, cameras, V_true, F_true)
+            score = compare_surfaces(X, F, V_true, F_true, 0.003 * diagonal, above=0.01 * diagonal)
+            scans.append(obj)
+            similarities.append(similarity)
+            return {"chamfer_pct": round(100 * score.chamfer / diagonal, 3), "f_score": round(score.f_score, 3),
+                    "faces": len(F)}
+        steps.run(f"2. reconstruct {name} (Turntable{', stereo' if settings['stereo'] else ''}) and clean",
+                  reconstruct_pose)
 
-    target.hide_render = True
-    frames_dir = out / "frames"
-    frames_dir.mkdir(exist_ok=True)
-    paths = []
-    for frame in range(scene.frame_start, scene.frame_end + 1):
-        scene.frame_set(frame)
-        scene.render.filepath = str(frames_dir / f"pose_{frame:03d}.png")
-        bpy.ops.render.render(write_still=True)
-        paths.append(frames_dir / f"pose_{frame:03d}.png")
-    target.hide_render = False
-    scene.frame_set(scene.frame_start)
-    contact_sheet(paths, COLUMNS, out / "demo.png")
+    landmarks = spread_points(poses[0], 16)
+    base = scans[0]
+
+    def nearest(obj, points):
+        co = np.empty(3 * len(obj.data.vertices), dtype=np.float32)
+        obj.data.vertices.foreach_get("co", co)
+        V = co.reshape(-1, 3)
+        return [int(np.argmin(np.linalg.norm(V - p, axis=1))) for p in points]
+
+    def pick_landmarks():
+        source = nearest(base, to_scan_frame(poses[0][landmarks], similarities[0]))
+        for k in range(1, len(poses)):
+            target = nearest(scans[k], to_scan_frame(poses[k][landmarks], similarities[k]))
+            path = out / f"landmarks_{names[k].replace(' ', '_')}.json"
+            save_landmarks(str(path), [LandmarkPair(s, t) for s, t in zip(source, target)], names[0], names[k])
+            state.key_poses[names[k]].landmarks_file = str(path)
+        return {"pairs_per_pose": len(landmarks)}
+
+    steps.run("3a. landmarks: 16 vertex pairs per key pose (head, hands, feet, ears, ...)", pick_landmarks)
+
+    def make_shot():
+        import igl
+
+        for obj in scans[1:]:
+            obj.hide_render = True  # only the first key pose carries the shot
+        scene.frame_start = scene.frame_end = 1  # Make Shot extends the range to its frames
+        operator(bpy.ops.estopmotion.register_chain, steps=settings["steps"], frame_start=1, frame_step=2)
+        errors, distortions, drift = [], [], None
+        keys = [b.name for b in base.data.shape_keys.key_blocks]
+        for k in range(1, len(poses)):  # the registered pose against the true pose, in the truth's frame
+            s, R, t = similarities[0]
+            X = s * shape_key(base, f"EStop {k:.3f}") @ R + t
+            d = np.sqrt(igl.point_mesh_squared_distance(X, poses[k], F_true)[0])
+            errors.append(100 * np.sqrt(np.mean(d ** 2)) / diagonal)
+        F = np.array([tuple(p.vertices) for p in base.data.polygons])
+        V0 = shape_key(base, "Basis")
+        for k in range(len(poses) - 1):
+            start = V0 if k == 0 else shape_key(base, f"EStop {k:.3f}")
+            end = shape_key(base, f"EStop {k + 1:.3f}")
+            ts = np.arange(1, settings["steps"] + 1) / (settings["steps"] + 1)
+            frames = [shape_key(base, f"EStop {k + t:.3f}") for t in ts]
+            report = distortion_report(frames, ts, start, end, F, edge_lengths=False)
+            distortions.append((report.area_stats["mean_abs"], report.volume_stats["mean_abs"] if report.volume is not None else 0.0))
+            if k == 0:  # the arm goes up: the rest of the figure stays (as still as the scans agree)
+                drift = [still_part_drift(frames, ts, start, end, still) for still in (0.001, 0.005)]
+        return {"registration_rms_pct": [round(e, 3) for e in errors],
+                "area_pct": round(100 * max(a for a, _ in distortions), 4),
+                "volume_pct": round(100 * max(v for _, v in distortions), 4),
+                "drift_pct_of_vertices_moving_under_0.1_and_0.5_pct": [None if d is None else round(100 * d, 4)
+                                                                         for d in drift],
+                "shape_keys": len(keys), "frames": [scene.frame_start, scene.frame_end]}
+
+    steps.run(f"3b. register {names[0]} onto the others, {settings['steps']} in-betweens on twos", make_shot)
+
+    def align_and_composite():
+        camera = bpy.data.objects.new("Shot camera", bpy.data.cameras.new("Shot camera"))
+        scene.collection.objects.link(camera)
+        scene.camera = camera
+        operator(bpy.ops.estopmotion.load_frame, filepath=str(frames[0]))
+        film = film_camera(width, height)
+        clicked = landmarks[:10]
+        from core.camera import project
+        pixels = project(film["K"], film["R"], film["t"], poses[0][clicked])
+        pixels += np.random.default_rng(1).normal(scale=0.5, size=pixels.shape)  # clicks are a little off
+        bpy.context.view_layer.objects.active = base
+        for (u, v), vertex in zip(pixels, nearest(base, to_scan_frame(poses[0][clicked], similarities[0]))):
+            operator(bpy.ops.estopmotion.add_image_point, u=float(u), v=float(v), vertex=vertex)
+        operator(bpy.ops.estopmotion.align_camera)
+        sun = bpy.data.objects.new("Key light", bpy.data.lights.new("Key light", 'SUN'))
+        sun.data.energy = 3.0
+        sun.rotation_euler = (0.8, 0.0, -0.7)
+        scene.collection.objects.link(sun)
+        for other in scene.objects:
+            other.select_set(other is base)
+        operator(bpy.ops.estopmotion.setup_compositing, plate=str(frames[0]), inbetweens='CLEAN',
+                 clean_plate=str(clean_plate), shadow_catcher=True)
+        return {"reprojection_px": round(state.last_alignment_rms, 2), "points": len(clicked),
+                "warning": state.last_alignment_warning or None}
+
+    steps.run("4. align the camera to the first original frame (10 clicks) and composite", align_and_composite)
+
+    def render_shot():
+        scene.render.engine, scene.cycles.device = 'CYCLES', 'CPU'
+        scene.cycles.samples, scene.cycles.use_denoising = settings["samples"], True
+        scene.render.image_settings.file_format = 'PNG'
+        shot = out / "shot"
+        shutil.rmtree(shot, ignore_errors=True)
+        shot.mkdir()
+        drawings = 0
+        for frame in range(scene.frame_start, scene.frame_end + 1):
+            path = shot / f"{frame:04d}.png"
+            if (frame - scene.frame_start) % 2:  # on twos: the second frame holds the same drawing
+                shutil.copy2(shot / f"{frame - 1:04d}.png", path)
+                continue
+            scene.frame_set(frame)
+            scene.render.filepath = str(path)
+            bpy.ops.render.render(write_still=True)
+            drawings += 1
+        return {"frames": len(list(shot.glob("*.png"))), "drawings": drawings}
+
+    steps.run("5. render the shot", render_shot)
+    shot_frames = sorted((out / "shot").glob("*.png"))
+    contact_sheet(frames, shot_frames[::2], 5, out / "demo.png")  # on twos: one tile per drawing
     bpy.ops.wm.save_as_mainfile(filepath=str(out / "demo.blend"))
-    print(f"wrote {out / 'demo.blend'} and {out / 'demo.png'} ({len(paths)} poses)")
+    summary = {name: figures for name, figures, _ in steps.rows}
+    summary["seconds"] = {name: round(seconds, 1) for name, _, seconds in steps.rows}
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    print(f"\nwrote {out / 'demo.blend'}, {len(shot_frames)} frames in {out / 'shot'}, {out / 'demo.png'}; "
+          f"{time.perf_counter() - steps.start:.0f} s in all")
+
+
+def photograph_step(steps, photograph, count, per_ring, width, height):
+    result = {}
+
+    def run():
+        result["value"] = photograph()
+        return {"photos": count * 2 * per_ring, "size": f"{width}x{height}"}
+
+    steps.run(f"1. photographs: {count} key poses x {2 * per_ring} on the turntable, the film frames", run)
+    return result["value"]
 
 
 if __name__ == "__main__":

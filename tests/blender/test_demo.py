@@ -1,5 +1,6 @@
-"""`make demo` end to end, with fewer in-betweens."""
+"""`make demo` end to end (its --quick form): booth photos to a composited shot, through the operators."""
 
+import json
 import pathlib
 import subprocess
 import sys
@@ -10,20 +11,41 @@ import numpy as np
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 
-def test_demo_writes_blend_with_keyed_inbetweens_and_contact_sheet(tmp_path):
-    run = subprocess.run([sys.executable, str(ROOT / "scripts" / "demo.py"), "--output", str(tmp_path), "--steps", "2"],
-                         capture_output=True, text=True, timeout=300)
-    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
+def test_the_quick_demo_makes_a_composited_shot_from_booth_photos(tmp_path):
+    run = subprocess.run([sys.executable, str(ROOT / "scripts" / "demo.py"), "--output", str(tmp_path), "--quick"],
+                         capture_output=True, text=True, timeout=1200)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert len(summary["seconds"]) == 8  # every step reported its figures and its time
+    for pose in "ABC":  # measured 0.50 % Chamfer, F 0.52-0.54 (320x240, hull only)
+        scan = next(v for k, v in summary.items() if k.startswith(f"2. reconstruct Pose {pose}"))
+        assert scan["chamfer_pct"] < 1.0 and scan["f_score"] > 0.35, scan
+    shot = next(v for k, v in summary.items() if k.startswith("3b."))
+    assert max(shot["registration_rms_pct"]) < 2.5, shot  # measured 1.1 %, against the true poses
+    assert shot["area_pct"] < 1.0 and shot["volume_pct"] < 2.0, shot
+    aligned = next(v for k, v in summary.items() if k.startswith("4."))
+    assert aligned["reprojection_px"] < 3.0 and aligned["warning"] is None, aligned  # measured 1.8 px
+
+    first, last = shot["frames"]
+    frames = sorted((tmp_path / "shot").glob("*.png"))
+    assert len(frames) == last - first + 1 == 14  # 1 + 2 x (2 in-betweens + a key pose), on twos
     bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "demo.blend"))
-    blob = bpy.data.objects["Blob"]
-    assert [b.name for b in blob.data.shape_keys.key_blocks] == ["Basis", "EStop 0.333", "EStop 0.667", "EStop target"]
-    assert (bpy.context.scene.frame_start, bpy.context.scene.frame_end) == (1, 4)
-    sheet = bpy.data.images.load(str(tmp_path / "demo.png"))
-    assert tuple(sheet.size) == (4 * 320, 240)  # four poses in one row of the contact sheet
-    pixels = np.empty(sheet.size[0] * sheet.size[1] * 4, dtype=np.float32)
-    sheet.pixels.foreach_get(pixels)
-    tiles = pixels.reshape(240, 4, 320, 4)[..., :3]
-    # every pose is on its tile, and the first and last differ (the tentacle moved)
-    background = tiles[0, 0, 0]
-    assert all((np.abs(tiles[:, i] - background).sum(axis=-1) > 0.1).mean() > 0.01 for i in range(4))
-    assert np.abs(tiles[:, 0] - tiles[:, 3]).mean() > 0.005
+    base = bpy.data.objects["Pose A scan"]
+    names = [b.name for b in base.data.shape_keys.key_blocks]
+    assert names[0] == "Basis" and {"EStop 1.000", "EStop 2.000"} <= set(names) and len(names) == 7
+
+    def pixels(path):
+        image = bpy.data.images.load(str(path))
+        values = np.empty(image.size[0] * image.size[1] * 4, dtype=np.float32)
+        image.pixels.foreach_get(values)
+        bpy.data.images.remove(image)
+        return values.reshape(image.size[1], image.size[0], 4)[..., :3]
+
+    plate = pixels(tmp_path / "frames" / "clean_plate.png")
+    for path in frames[2:4]:  # an in-between: the figure's render over the clean plate
+        composited = pixels(path)
+        assert composited.shape == plate.shape
+        covered = np.abs(composited - plate).sum(axis=-1) > 0.1
+        assert 0.02 < covered.mean() < 0.5  # the figure covers part of the frame, the plate shows elsewhere
+    assert np.abs(pixels(frames[2]) - pixels(frames[3])).max() == 0  # on twos: one drawing, two frames
+    assert np.abs(pixels(frames[0]) - pixels(frames[-1])).mean() > 0.002  # the arm moved
