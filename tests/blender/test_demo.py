@@ -36,10 +36,11 @@ def test_the_quick_demo_makes_a_composited_shot_from_booth_photos(tmp_path):
 
     def pixels(path):
         image = bpy.data.images.load(str(path))
-        values = np.empty(image.size[0] * image.size[1] * 4, dtype=np.float32)
+        width, height = image.size
+        values = np.empty(width * height * 4, dtype=np.float32)
         image.pixels.foreach_get(values)
         bpy.data.images.remove(image)
-        return values.reshape(image.size[1], image.size[0], 4)[..., :3]
+        return values.reshape(height, width, 4)[..., :3]
 
     plate = pixels(tmp_path / "frames" / "clean_plate.png")
     for path in frames[2:4]:  # an in-between: the figure's render over the clean plate
