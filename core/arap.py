@@ -33,8 +33,8 @@ _DEGENERATE_AREA = 1e-14
 # exp(-(d / (STILL_SCALE * diagonal))^2): 0.78 at 0.1 % of the figure's size, 0.02 at 0.4 %.
 STILL_SCALE = 0.002
 STILL_FLOOR = 1e-3  # relative weight every vertex keeps: with nothing still, the area-weighted centroid
-STILL_PIN = 0.5  # how hard a still vertex is held, against the Laplacian's mean diagonal (0.2-2 all
-# keep still parts within 0.03 % with less distortion than without: bench_arap's still-parts table)
+STILL_PIN = 0.5  # how hard a still vertex is held, against the Laplacian's mean diagonal (from 0.2
+# to 2 every case of bench_arap's still-parts table stays within 0.03 %)
 # Weight of the uniform-Laplacian term that keeps the system positive definite
 # where degenerate faces leave vertices unconstrained. It pulls only towards the
 # linear interpolation, which is exact at both ends, so endpoints stay exact.
@@ -163,10 +163,7 @@ class ArapInterpolator:
         mass = vertex_areas(W0, Fw) + vertex_areas(W1, Fw)
         comp_mass = np.bincount(component, weights=mass, minlength=n_comp)
         mass = np.where(comp_mass[component] > 0, mass, 1.0)  # all-degenerate parts: plain mean
-        # What stays in place between the key poses (planted feet, a body while an arm moves)
-        # anchors each in-between: vertices weigh by their area and by how little they move.
-        # Where everything moves the floor leaves the plain area weights: the centroid rule.
-        self._anchor = mass * (stillness + STILL_FLOOR)
+        self._anchor = mass * (stillness + STILL_FLOOR)  # the shift's weights (see Translation above)
         self._component, self._n_comp = component, n_comp
         self._comp_anchor = np.bincount(component, weights=self._anchor, minlength=n_comp)
 

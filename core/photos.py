@@ -103,8 +103,10 @@ def _png_is_complete(data):
     offset, pixels = 8, []
     while offset + 12 <= len(data):
         length, kind = struct.unpack_from(">I4s", data, offset)
+        if offset + 12 + length > len(data):
+            return False  # cut off inside this chunk or its checksum
         chunk = data[offset + 8:offset + 8 + length]
-        if len(chunk) < length or zlib.crc32(kind + chunk) != struct.unpack_from(">I", data, offset + 8 + length)[0]:
+        if zlib.crc32(kind + chunk) != struct.unpack_from(">I", data, offset + 8 + length)[0]:
             return False
         if kind == b"IDAT":
             pixels.append(chunk)
