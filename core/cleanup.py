@@ -163,10 +163,10 @@ def _clean(V, F, target_faces, step):
                          "import the full scan, not a fragment.")
     pieces, usable = _report(ms).components, ms.current_mesh().face_number()
     _drop_small_components(ms)
-    if ms.current_mesh().face_number() == 0 and pieces > 1:
-        raise EStopError(f"The scan falls apart into {pieces:,} pieces of a few faces each (a triangle soup): "
-                         "export it with shared vertices, or weld them (Merge by Distance), then clean again.")
     if ms.current_mesh().face_number() == 0:
+        if pieces > 1:
+            raise EStopError(f"The scan falls apart into {pieces:,} pieces of a few faces each (a triangle soup): "
+                             "export it with shared vertices, or weld them (Merge by Distance), then clean again.")
         raise EStopError(f"The scan has only {usable} usable faces: import the full scan, not a fragment.")
     step(0.2, "Cleaning: closing holes")
     _close_holes(ms)

@@ -17,20 +17,24 @@ OPTIONAL = {
 }
 
 
+def _one_line(error):
+    reason = " ".join(str(error).split()) or type(error).__name__
+    return reason if len(reason) <= 240 else reason[:237] + "..."
+
+
 def why_missing(name):
     """None when ``name`` imports, else the loader's error on one line (e.g. the glibc it needs)."""
     try:
         importlib.import_module(name)
     except ImportError as error:  # a .so that cannot load is an ImportError too
-        reason = " ".join(str(error).split()) or type(error).__name__
-        return reason if len(reason) <= 240 else reason[:237] + "..."
+        return _one_line(error)
     return None
 
 
 def require(name, step):
     """The module ``name``, or an EStopError naming the step, the library and the loader's error."""
-    reason = why_missing(name)
-    if reason is not None:
-        raise EStopError(f"{step} needs {name}, which could not be loaded ({reason}): install the "
-                         "E-StopMotion zip made for this Blender version and system.")
-    return importlib.import_module(name)
+    try:
+        return importlib.import_module(name)
+    except ImportError as error:
+        raise EStopError(f"{step} needs {name}, which could not be loaded ({_one_line(error)}): install the "
+                         "E-StopMotion zip made for this Blender version and system.") from None

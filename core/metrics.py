@@ -13,6 +13,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .elementwise import chunks, cross_rows
+from .meshcheck import bounding_box_diagonal
 
 
 def area_and_volume(vertices, faces):
@@ -122,7 +123,7 @@ def still_part_drift(frames, ts, source_vertices, target_vertices, still=0.001):
     interpolation (their place, give or take that little move), over all in-betweens.
     None when no vertex is that still."""
     V0, V1 = np.asarray(source_vertices, dtype=np.float64), np.asarray(target_vertices, dtype=np.float64)
-    diagonal = max(np.linalg.norm(V0.max(axis=0) - V0.min(axis=0)), np.linalg.norm(V1.max(axis=0) - V1.min(axis=0)))
+    diagonal = max(bounding_box_diagonal(V0), bounding_box_diagonal(V1))
     keep = np.linalg.norm(V1 - V0, axis=1) < still * diagonal
     if not keep.any():
         return None

@@ -324,7 +324,7 @@ def _landmark_pairs(landmarks, n_source, n_target):
             f"{n_source:,} vertices and the target {n_target:,}. Pick the landmarks again."
         )
     for side, name in ((0, "source"), (1, "target")):
-        values, first, counts = np.unique(pairs[:, side], return_index=True, return_counts=True)
+        values, counts = np.unique(pairs[:, side], return_counts=True)
         if (counts > 1).any():
             vertex = values[counts > 1][0]
             numbers = np.flatnonzero(pairs[:, side] == vertex) + 1
