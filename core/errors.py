@@ -5,3 +5,9 @@ class EStopError(Exception):
     wrong and what to do about it. Operators report it as it is; anything else
     is a bug, reported as one line naming the step, its traceback in the console.
     """
+
+
+def listed(items, shown=6):
+    """Items for a message: the first ``shown``, then how many more."""
+    items = [str(item) for item in items]
+    return ", ".join(items[:shown]) + (f" and {len(items) - shown} more" if len(items) > shown else "")

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .dependencies import require
-from .errors import EStopError
+from .errors import EStopError, listed
 
 PHOTO_EXTENSIONS = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 MIN_PHOTOS = 3
@@ -74,14 +74,14 @@ def check_photos(paths, minimum=MIN_PHOTOS):
         focal = bitmap.exif_focal_length
         focals.append(focal() if callable(focal) else focal)
     if unreadable:
-        raise EStopError(f"Not readable as images: {_names(unreadable)}. Remove them from the photo folder.")
+        raise EStopError(f"Not readable as images: {listed(unreadable)}. Remove them from the photo folder.")
     if damaged:
-        raise EStopError(f"Damaged or cut-off image files: {_names(damaged)} (they would read as partly black). "
+        raise EStopError(f"Damaged or cut-off image files: {listed(damaged)} (they would read as partly black). "
                          "Copy them from the camera again, or remove them.")
     if len(sizes) > 1:
         common = max(sizes, key=lambda size: len(sizes[size]))
         odd = [name for size, names in sizes.items() if size != common for name in names]
-        raise EStopError(f"Photos of another size than {common[0]}x{common[1]}: {_names(odd)}. "
+        raise EStopError(f"Photos of another size than {common[0]}x{common[1]}: {listed(odd)}. "
                          "Use photos from one camera setting (same size and zoom).")
     (width, height), = sizes
     focal_px = _exif_focal_px(focals, width, height)
@@ -127,7 +127,3 @@ def _exif_focal_px(focals, width, height):
     if len(values) != len(focals) or not values:
         return None
     return float(np.median(values))
-
-
-def _names(names, shown=6):
-    return ", ".join(names[:shown]) + (f" and {len(names) - shown} more" if len(names) > shown else "")

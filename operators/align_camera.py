@@ -5,7 +5,7 @@ import numpy as np
 from mathutils import Matrix
 
 from ..core.camera import blender_camera, solve_camera
-from ..core.errors import EStopError
+from ..core.errors import EStopError, listed
 from ..estopmotion_addon import mesh_bridge
 from .base import EStopOperator
 
@@ -86,13 +86,13 @@ class ESTOPMOTION_OT_align_camera(EStopOperator, bpy.types.Operator):
         V = mesh_bridge.vertex_array(state.alignment_mesh, "mesh")
         lost = [i + 1 for i, p in enumerate(points) if p.vertex >= len(V)]
         if lost:
-            raise EStopError(f"Image point(s) {_numbers(lost)} pair with vertices '{state.alignment_mesh.name}' no "
+            raise EStopError(f"Image point(s) {listed(lost)} pair with vertices '{state.alignment_mesh.name}' no "
                              f"longer has (it has {len(V):,}): pick them again.")
         x = np.array([(p.u, p.v) for p in points])
         outside = [i + 1 for i, (u, v) in enumerate(x) if not (-0.01 * width <= u <= 1.01 * width
                                                                and -0.01 * height <= v <= 1.01 * height)]
         if outside:
-            raise EStopError(f"Image point(s) {_numbers(outside)} lie outside the {width}x{height} frame: points are "
+            raise EStopError(f"Image point(s) {listed(outside)} lie outside the {width}x{height} frame: points are "
                              "pixels from the frame's top-left corner.")
         M = np.array(state.alignment_mesh.matrix_world)
         X = (V @ M[:3, :3].T + M[:3, 3])[[p.vertex for p in points]]
@@ -115,10 +115,6 @@ class ESTOPMOTION_OT_align_camera(EStopOperator, bpy.types.Operator):
 
 
 MIN_FOCAL, MAX_FOCAL = 0.1, 50.0  # focal lengths in frame widths: a 170-degree fisheye to a 1.1-degree telephoto
-
-
-def _numbers(numbers, shown=6):
-    return ", ".join(map(str, numbers[:shown])) + (f" and {len(numbers) - shown} more" if len(numbers) > shown else "")
 
 
 def _alignment_warning(solution, width):
