@@ -316,20 +316,14 @@ def _figure_colours(V, surface, dark, rng):
 
 
 
-def _rotation(axis, degrees):
-    a = np.radians(degrees)
-    c, s = np.cos(a), np.sin(a)
-    if axis == "y":
-        return np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]])
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 def figure_poses(build="biped", surface="plain", seed=0, poses=({},), resolution=96):
     """Key poses of one clay figure (``clay_figure``) sharing its connectivity, skinned by part: a
     vertex follows a posed part by its soft membership of that part against every other part.
     Each pose is a dict: ``arm`` turns the right arm that many degrees up about its shoulder,
     ``head`` turns the head (and ears) that many degrees about the vertical through the neck.
     Returns ``(list of vertices per pose, faces, colours)``; ``{}`` is the figure as modelled."""
+    from .arap import rotation_matrices
+
     V, F, colours = clay_figure(build, surface, seed, resolution)
     parts, _, _ = _figure_parts(build, np.random.default_rng([seed, BUILDS.index(build)]))
     distance = np.stack([_sdf_ellipsoid(V, *p[1:]) if p[0] == "e" else _sdf_capsule(V, *p[1:]) for p in parts])
@@ -340,8 +334,10 @@ def figure_poses(build="biped", surface="plain", seed=0, poses=({},), resolution
     head = 1  # after the body: the head, then the ears are the parts whose base sits on it
     ears = [i for i, p in enumerate(parts) if p[0] == "c" and np.linalg.norm(np.asarray(p[1]) - parts[head][1])
             < 1.2 * max(parts[head][2])]
-    groups = {"arm": ([arm, arm + 1], np.asarray(parts[arm][1], dtype=np.float64), "y"),
-              "head": ([head, *ears], np.asarray(parts[head][1], dtype=np.float64) - (0, 0, parts[head][2][2]), "z")}
+    # (parts, pivot, axis): the arm turns about -y (it comes up), the head about the vertical
+    groups = {"arm": ([arm, arm + 1], np.asarray(parts[arm][1], dtype=np.float64), (0.0, -1.0, 0.0)),
+              "head": ([head, *ears], np.asarray(parts[head][1], dtype=np.float64) - (0, 0, parts[head][2][2]),
+                       (0.0, 0.0, 1.0))}
     posed = []
     for pose in poses:
         X = V.copy()
@@ -349,7 +345,7 @@ def figure_poses(build="biped", surface="plain", seed=0, poses=({},), resolution
             members, pivot, axis = groups[name]
             weight = closeness[members].sum(axis=0)
             weight[weight < 1e-6] = 0.0  # the far body does not move at all
-            turned = (V - pivot) @ _rotation(axis, degrees).T + pivot
+            turned = (V - pivot) @ rotation_matrices([np.radians(degrees) * np.asarray(axis)])[0].T + pivot
             X += weight[:, None] * (turned - V)
         posed.append(X)
     return posed, F, colours
