@@ -165,15 +165,13 @@ def load_image(filepath, what="frame"):
     path = bpy.path.abspath(filepath)
     if not os.path.isfile(path):
         raise EStopError(f"There is no {what} at '{filepath}': pick an image file.")
-    loaded_before = set(bpy.data.images)
-    try:
-        image = bpy.data.images.load(path, check_existing=True)
-    except RuntimeError as error:
-        raise EStopError(f"Blender cannot read '{filepath}' as an image: {error}.") from error
-    if image.size[0] == 0 or image.size[1] == 0:
-        if image not in loaded_before:
-            bpy.data.images.remove(image)  # no orphan image left behind
-        raise EStopError(f"'{filepath}' has no pixels (not an image, or damaged): pick another {what}.")
+    with images_removed_on_error():  # no orphan image left behind
+        try:
+            image = bpy.data.images.load(path, check_existing=True)
+        except RuntimeError as error:
+            raise EStopError(f"Blender cannot read '{filepath}' as an image: {error}.") from error
+        if image.size[0] == 0 or image.size[1] == 0:
+            raise EStopError(f"'{filepath}' has no pixels (not an image, or damaged): pick another {what}.")
     return image
 
 
