@@ -85,3 +85,15 @@ def _vertex_index(value):
 def _short(entry):
     text = json.dumps(entry)
     return text if len(text) <= 60 else text[:57] + "..."
+
+
+def farthest_points(V, count, start=0):
+    """``count`` vertex indices spread over ``V`` by farthest-point order from vertex ``start``:
+    the extremities (head, hands, feet, ears) come first, as an artist would pick landmarks."""
+    V = np.asarray(V, dtype=np.float64)
+    chosen = [int(start)]
+    distance = np.linalg.norm(V - V[chosen[0]], axis=1)
+    for _ in range(count - 1):
+        chosen.append(int(np.argmax(distance)))
+        distance = np.minimum(distance, np.linalg.norm(V - V[chosen[-1]], axis=1))
+    return np.array(chosen)

@@ -3,6 +3,7 @@
 import numpy as np
 
 from core.arap import rotation_matrices
+from core.landmarks import farthest_points
 from core.procedural import tentacle_character
 
 WIDTH, HEIGHT = 1280, 960
@@ -35,11 +36,8 @@ def random_case(rng, count, noise_px=0.5):
     uv = (x @ K.T)[:, :2] / x[:, 2:3]
     visible = np.flatnonzero((uv[:, 0] > 0) & (uv[:, 0] < WIDTH) & (uv[:, 1] > 0) & (uv[:, 1] < HEIGHT))
     # An artist clicks points spread over the figure: farthest-point order from a random start.
-    chosen = [int(rng.choice(visible))]
-    distance = np.linalg.norm(V[visible] - V[chosen[0]], axis=1)
-    for _ in range(count - 1):
-        chosen.append(int(visible[np.argmax(distance)]))
-        distance = np.minimum(distance, np.linalg.norm(V[visible] - V[chosen[-1]], axis=1))
+    first = int(rng.choice(visible))
+    chosen = visible[farthest_points(V[visible], count, start=np.searchsorted(visible, first))]
     return uv[chosen] + rng.normal(scale=noise_px, size=(count, 2)), V[chosen], K, R, t
 
 

@@ -6,14 +6,7 @@ each mapped to the target vertex nearest the ground-truth point."""
 import igl
 import numpy as np
 
-
-def farthest_points(V, count):
-    chosen = [0]
-    distance = np.linalg.norm(V - V[0], axis=1)
-    for _ in range(count - 1):
-        chosen.append(int(np.argmax(distance)))
-        distance = np.minimum(distance, np.linalg.norm(V - V[chosen[-1]], axis=1))
-    return np.array(chosen)
+from core.landmarks import farthest_points  # noqa: F401  (the cases' landmarks; tests and bench import it here)
 
 
 def remeshed(V, F, edge_percent=1.0):
