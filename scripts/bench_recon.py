@@ -53,16 +53,24 @@ def centres(cameras):
 
 def into_truth_frame(result, true_cameras, V, F):
     truth = {c["path"]: c for c in true_cameras}
-    solved = centres(result.cameras)
-    s, R, t = igl.procrustes(solved, centres([truth[c["path"]] for c in result.cameras]), True, False)
-    X = s * result.vertices @ R + t
-    P = surface_samples(X, result.faces, 20000)
-    for _ in range(10):  # the similarity is not observable from photos: fit its last bit to the truth
-        d2, _, closest = igl.point_mesh_squared_distance(P, V, F)
+    true_centres = centres([truth[c["path"]] for c in result.cameras])
+    return similarity_to_truth(centres(result.cameras), true_centres, result.vertices, result.faces, V, F)[0]
+
+
+def similarity_to_truth(solved_centres, true_centres, X, F, V_true, F_true):
+    """A reconstruction ``(X, F)`` in the truth's frame, and the similarity ``(s, R, t)`` that took
+    it there (x -> s x R + t): its cameras onto the true ones, then, as the similarity is not
+    observable from photos, its last bit fitted to the true surface."""
+    s, R, t = igl.procrustes(solved_centres, true_centres, True, False)
+    X = s * X @ R + t
+    P = surface_samples(X, F, 20000)
+    for _ in range(10):
+        d2, _, closest = igl.point_mesh_squared_distance(P, V_true, F_true)
         keep = d2 <= np.percentile(d2, 90)
         s2, R2, t2 = igl.procrustes(P[keep], closest[keep], True, False)
         P, X = s2 * P @ R2 + t2, s2 * X @ R2 + t2
-    return X
+        s, R, t = s * s2, R @ R2, s2 * t @ R2 + t2
+    return X, (s, R, t)
 
 
 def synthetic(width, height, rings):

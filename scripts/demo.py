@@ -128,11 +128,11 @@ def film_frames(folder, poses, F, colours, width, height, samples):
 # --- figures of the result -----------------------------------------------------------------------
 
 def into_truth(obj, pose_name, true_cameras, V_true, F_true):
-    """The reconstructed mesh in the true figure's frame: its cameras onto the true cameras
-    (Procrustes), then the last bit fitted to the truth (the similarity is not in the photos)."""
-    import igl
+    """The reconstructed mesh in the true figure's frame, its faces and the similarity that took it
+    there (bench_recon.similarity_to_truth, from its cameras in Blender onto the true cameras)."""
+    from estopmotion.estopmotion_addon import mesh_bridge
 
-    from core.metrics import surface_samples
+    from bench_recon import similarity_to_truth
 
     collection = bpy.data.collections[f"EStop Cameras {pose_name}"]
     truth = {os.path.splitext(os.path.basename(c["path"]))[0]: c for c in true_cameras}
@@ -142,19 +142,9 @@ def into_truth(obj, pose_name, true_cameras, V_true, F_true):
         if stem in truth:
             solved.append(np.array(camera.matrix_world.translation))
             known.append(-truth[stem]["R"].T @ truth[stem]["t"])
-    s, R, t = igl.procrustes(np.array(solved), np.array(known), True, False)
-    co = np.empty(3 * len(obj.data.vertices), dtype=np.float32)
-    obj.data.vertices.foreach_get("co", co)
-    F = np.array([tuple(p.vertices) for p in obj.data.polygons])
-    X = s * co.reshape(-1, 3).astype(np.float64) @ R + t
-    P = surface_samples(X, F, 20000)
-    similarity = (s, R, t)
-    for _ in range(10):
-        d2, _, closest = igl.point_mesh_squared_distance(P, V_true, F_true)
-        keep = d2 <= np.percentile(d2, 90)
-        s2, R2, t2 = igl.procrustes(P[keep], closest[keep], True, False)
-        P, X = s2 * P @ R2 + t2, s2 * X @ R2 + t2
-        similarity = (similarity[0] * s2, similarity[1] @ R2, similarity[2] * s2 @ R2 + t2)
+    F = mesh_bridge.triangle_array(obj)
+    X, similarity = similarity_to_truth(np.array(solved), np.array(known), mesh_bridge.vertex_array(obj), F,
+                                        V_true, F_true)
     return X, F, similarity
 
 
@@ -162,24 +152,6 @@ def to_scan_frame(points, similarity):
     """Points of the true frame in the reconstruction's frame (the inverse of ``into_truth``)."""
     s, R, t = similarity
     return (points - t) @ R.T / s
-
-
-def spread_points(V, count, seed=0):
-    """Farthest-point picks over the figure: head, hands, feet, ears and the like come first."""
-    rng = np.random.default_rng(seed)
-    chosen = [int(np.argmax(V[:, 2]))]
-    distance = np.linalg.norm(V - V[chosen[0]], axis=1)
-    while len(chosen) < count:
-        chosen.append(int(np.argmax(distance + 1e-9 * rng.random(len(V)))))
-        distance = np.minimum(distance, np.linalg.norm(V - V[chosen[-1]], axis=1))
-    return np.array(chosen)
-
-
-def shape_key(obj, name):
-    block = obj.data.shape_keys.key_blocks[name]
-    co = np.empty(3 * len(block.points), dtype=np.float32)
-    block.points.foreach_get("co", co)
-    return co.reshape(-1, 3).astype(np.float64)
 
 
 def contact_sheet(top, bottom, columns, out_path):
@@ -221,10 +193,13 @@ def main():
     load_from_source()
     from booth_scene import booth_photos
 
+    from estopmotion.estopmotion_addon.mesh_bridge import shape_key_array, triangle_array, vertex_array
+
+    from bench_recon import score_figure
+    from core.landmarks import LandmarkPair, farthest_points, save_landmarks
     from core.meshcheck import bounding_box_diagonal
-    from core.metrics import compare_surfaces, distortion_report, still_part_drift
+    from core.metrics import distortion_report, still_part_drift
     from core.procedural import figure_poses
-    from core.landmarks import LandmarkPair, save_landmarks
 
     steps = Steps()
     width, height, per_ring = settings["width"], settings["height"], settings["per_ring"]
@@ -264,21 +239,18 @@ def main():
             bpy.context.view_layer.objects.active = obj
             operator(bpy.ops.estopmotion.clean_mesh, target_faces=settings["faces"])
             X, F, similarity = into_truth(obj, name, cameras, V_true, F_true)
-            score = compare_surfaces(X, F, V_true, F_true, 0.003 * diagonal, above=0.01 * diagonal)
+            chamfer, f_score, _ = score_figure(X, F, V_true, F_true)
             scans.append(obj)
             similarities.append(similarity)
-            return {"chamfer_pct": round(100 * score.chamfer / diagonal, 3), "f_score": round(score.f_score, 3),
-                    "faces": len(F)}
+            return {"chamfer_pct": round(chamfer, 3), "f_score": round(f_score, 3), "faces": len(F)}
         steps.run(f"2. reconstruct {name} (Turntable{', stereo' if settings['stereo'] else ''}) and clean",
                   reconstruct_pose)
 
-    landmarks = spread_points(poses[0], 16)
+    landmarks = farthest_points(poses[0], 16, start=np.argmax(poses[0][:, 2]))  # from the top of the head
     base = scans[0]
 
     def nearest(obj, points):
-        co = np.empty(3 * len(obj.data.vertices), dtype=np.float32)
-        obj.data.vertices.foreach_get("co", co)
-        V = co.reshape(-1, 3)
+        V = vertex_array(obj)
         return [int(np.argmin(np.linalg.norm(V - p, axis=1))) for p in points]
 
     def pick_landmarks():
@@ -303,16 +275,16 @@ def main():
         keys = [b.name for b in base.data.shape_keys.key_blocks]
         for k in range(1, len(poses)):  # the registered pose against the true pose, in the truth's frame
             s, R, t = similarities[0]
-            X = s * shape_key(base, f"EStop {k:.3f}") @ R + t
+            X = s * shape_key_array(base, f"EStop {k:.3f}") @ R + t
             d = np.sqrt(igl.point_mesh_squared_distance(X, poses[k], F_true)[0])
             errors.append(100 * np.sqrt(np.mean(d ** 2)) / diagonal)
-        F = np.array([tuple(p.vertices) for p in base.data.polygons])
-        V0 = shape_key(base, "Basis")
+        F = triangle_array(base)
+        V0 = shape_key_array(base, "Basis")
         for k in range(len(poses) - 1):
-            start = V0 if k == 0 else shape_key(base, f"EStop {k:.3f}")
-            end = shape_key(base, f"EStop {k + 1:.3f}")
+            start = V0 if k == 0 else shape_key_array(base, f"EStop {k:.3f}")
+            end = shape_key_array(base, f"EStop {k + 1:.3f}")
             ts = np.arange(1, settings["steps"] + 1) / (settings["steps"] + 1)
-            frames = [shape_key(base, f"EStop {k + t:.3f}") for t in ts]
+            frames = [shape_key_array(base, f"EStop {k + t:.3f}") for t in ts]
             report = distortion_report(frames, ts, start, end, F, edge_lengths=False)
             distortions.append((report.area_stats["mean_abs"], report.volume_stats["mean_abs"] if report.volume is not None else 0.0))
             if k == 0:  # the arm goes up: the rest of the figure stays (as still as the scans agree)
