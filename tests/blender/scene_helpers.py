@@ -1,5 +1,7 @@
 """Building and reading small scenes in tests."""
 
+import json
+import subprocess
 import warnings
 
 import bpy
@@ -96,3 +98,12 @@ def differences(before, after, path=""):
                 for d in differences(before.get(key), after.get(key), f"{path}/{key}")]
     short = lambda value: repr(value)[:120]
     return [] if before == after else [f"{path}: {short(before)} -> {short(after)}"]
+
+
+def child_result(command, timeout, env=None):
+    """Runs a check script in a fresh Python (a crash fails the test, not the run) and returns the
+    JSON of its last ``RESULT`` line."""
+    run = subprocess.run(command, env=env, capture_output=True, text=True, timeout=timeout)
+    lines = [line for line in run.stdout.splitlines() if line.startswith("RESULT ")]
+    assert run.returncode == 0 and lines, f"exit {run.returncode}\n{run.stdout[-3000:]}\n{run.stderr[-3000:]}"
+    return json.loads(lines[-1][len("RESULT "):])

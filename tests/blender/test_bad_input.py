@@ -3,7 +3,6 @@ scene as it was (objects, meshes, shape keys, node trees, images, the landmark l
 
 import json
 import pathlib
-import subprocess
 import sys
 
 import bpy
@@ -11,7 +10,8 @@ import numpy as np
 import pytest
 
 from core.procedural import tentacle_character
-from scene_helpers import clicks_on_frame, differences, mesh_object, scene_state, select_pair, shape_key_positions
+from scene_helpers import (child_result, clicks_on_frame, differences, mesh_object, scene_state, select_pair,
+                           shape_key_positions)
 
 HERE = pathlib.Path(__file__).resolve().parent
 
@@ -39,11 +39,7 @@ def pair():
 # --- crashes and hangs, each in a child process so a segfault fails the test, not the run ---------
 
 def crash_case(case, folder):
-    run = subprocess.run([sys.executable, str(HERE / "crash_cases.py"), case, str(folder)],
-                         capture_output=True, text=True, timeout=240)
-    lines = [line for line in run.stdout.splitlines() if line.startswith("RESULT ")]
-    assert run.returncode == 0 and lines, f"exit {run.returncode}\n{run.stdout[-2000:]}\n{run.stderr[-2000:]}"
-    return json.loads(lines[-1][len("RESULT "):])
+    return child_result([sys.executable, str(HERE / "crash_cases.py"), case, str(folder)], timeout=240)
 
 
 @pytest.mark.parametrize("name", ["face_past_the_end.obj", "face_past_the_end.ply", "nan.obj", "junk.ply",

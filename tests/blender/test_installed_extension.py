@@ -1,13 +1,13 @@
 """The built zip, installed the way Blender installs extensions, in a sandboxed user folder."""
 
-import json
 import os
 import pathlib
-import subprocess
 import sys
 import sysconfig
 
 import pytest
+
+from scene_helpers import child_result
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 BUNDLED = ("scipy", "igl", "libigl", "pycolmap", "pymeshlab")
@@ -36,14 +36,9 @@ def site_packages_without_bundled(folder):
 def test_zip_installs_enables_and_runs(tmp_path):
     env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "user"),
                PYTHONPATH=str(site_packages_without_bundled(tmp_path / "site")))
-    run = subprocess.run(
+    result = child_result(
         [sys.executable, "-S", str(ROOT / "tests" / "blender" / "installed_check.py"), str(built_zip()),
-         str(built_zip("blender5" if BLENDER_LINE == "blender4.5" else "blender4.5"))],
-        env=env, capture_output=True, text=True, timeout=300,
-    )
-    lines = [line for line in run.stdout.splitlines() if line.startswith("RESULT ")]
-    assert lines, run.stdout[-3000:] + run.stderr[-3000:]
-    result = json.loads(lines[-1][len("RESULT "):])
+         str(built_zip("blender5" if BLENDER_LINE == "blender4.5" else "blender4.5"))], timeout=300, env=env)
     print(f"{built_zip().name}: installed in {result['install_seconds']:.1f} s")
     assert not result["other_line_installed"], "Blender installed the other line's zip"
     assert result["install"] == ["FINISHED"] and result["enabled"]

@@ -1,19 +1,15 @@
 """When pymeshlab and pycolmap cannot load, the extension still works where it does not need them."""
 
-import json
 import pathlib
-import subprocess
 import sys
+
+from scene_helpers import child_result
 
 HERE = pathlib.Path(__file__).resolve().parent
 
 
 def test_without_pymeshlab_and_pycolmap_the_rest_works_and_their_steps_say_why(tmp_path):
-    run = subprocess.run([sys.executable, str(HERE / "broken_libraries_check.py"), str(tmp_path)],
-                         capture_output=True, text=True, timeout=300)
-    lines = [line for line in run.stdout.splitlines() if line.startswith("RESULT ")]
-    assert lines, run.stdout[-3000:] + run.stderr[-3000:]
-    result = json.loads(lines[-1][len("RESULT "):])
+    result = child_result([sys.executable, str(HERE / "broken_libraries_check.py"), str(tmp_path)], timeout=300)
     for step in ("interpolate", "register", "align_camera_known_focal", "align_camera", "setup_compositing",
                  "export_glb"):
         assert result[step] == ["FINISHED"], (step, result[step])
