@@ -17,6 +17,12 @@ transforms per vertex cannot follow large rotations):
   mesh-sized one, and over-relaxed steps make up for ICP's slow creep;
 - before any closest point is trusted the landmarks alone pull the subspace as
   rigidly as possible, so large rotations are taken first;
+- far-apart poses (a figure that crouches, lies down, turns its head) put a limb
+  nearer to the wrong part of the target than to its own, and closest points then
+  map it there. The first correspondences are therefore matched on where a point
+  lies relative to the landmarks, measured along the surface (its geodesic
+  distances to them barely change as limbs bend), beside its position; the
+  geodesic share halves at every stiffness, and closest points alone finish;
 - correspondences go both ways, so parts cannot slide off and leave some of the
   target uncovered: source samples to the closest point on the target surface,
   target samples to the nearest source vertex, both point-to-plane, on a fixed
@@ -31,7 +37,7 @@ from dataclasses import dataclass, field
 import igl
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
+from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.spatial import cKDTree
 
 from .errors import EStopError
@@ -64,6 +70,8 @@ class NricpOptions:
     refresh_every: int = 3  # correspondences, normals and their weights are updated every this many steps
     relaxation: float = 1.9  # over-relaxed global steps: ICP creeps along the surface, this speeds it up
     project: bool = True
+    geodesic_weight: float = 1.0  # share of the landmarks' geodesic distances in the first matches; 0: off
+    geodesic_steps: int = 3  # stiffness steps that match on them, the share halving at each
 
 
 @dataclass
@@ -82,6 +90,8 @@ class NricpResult:
     history: list = field(default_factory=list)  # one StiffnessStep per stiffness
     similarity: tuple = None  # (scale, R, t) of the initial alignment: x -> scale * R @ x + t
     warnings: list = field(default_factory=list)  # things the artist should know (holes, loose vertices...)
+    regions: list = field(default_factory=list)  # a RegionCheck per landmark: how the fit went around it
+    doubt: np.ndarray = None  # (N,) per vertex, its worst check relative to its threshold: above 1 is doubtful
 
     @property
     def rmse(self):
@@ -95,14 +105,15 @@ class NricpResult:
 
 
 def register_nricp(source_vertices, source_faces, target_vertices, target_faces, landmarks=(), options=None,
-                   progress=None):
+                   progress=None, landmark_names=None):
     """Deforms the source mesh onto the target and returns an ``NricpResult``.
 
     ``landmarks``: ``(source_vertex_index, target_vertex_index)`` pairs. With 3 or
     more the initial alignment is their Procrustes fit; with fewer, centroids,
     principal axes and rigid ICP, which only works for similar-looking poses.
     ``progress(fraction, message)`` is called as the work goes on; when it
-    returns False the registration stops with an EStopError.
+    returns False the registration stops with an EStopError. ``landmark_names`` name
+    the regions that the warnings of a doubtful fit talk about.
     """
     opts = options or NricpOptions()
     Vs = as_vertices(source_vertices, "source")
@@ -110,6 +121,7 @@ def register_nricp(source_vertices, source_faces, target_vertices, target_faces,
     Vt = as_vertices(target_vertices, "target")
     Ft = as_faces(target_faces, len(Vt), "target")
     pairs = _landmark_pairs(landmarks, len(Vs), len(Vt))
+    names = list(landmark_names) if landmark_names is not None else None
     diagonal = bounding_box_diagonal(Vt)
     if diagonal == 0 or bounding_box_diagonal(Vs) == 0:
         raise EStopError("A mesh has no extent (all its vertices coincide): pick real key-pose meshes.")
@@ -131,13 +143,19 @@ def register_nricp(source_vertices, source_faces, target_vertices, target_faces,
     fitted, history = _fit(space, target, landmarks_inner, opts, diagonal, report)
     X[inner] = fitted
 
-    d2, _, closest = target.tree.squared_distance(Vt, Ft, X)
+    d2, face, closest = target.tree.squared_distance(Vt, Ft, X)
+    regions, doubt = _fit_checks(P[inner], X[inner], index[Fs], target, face[inner], closest[inner],
+                                 landmarks_inner, [names[i] for i in np.flatnonzero(index[pairs[:, 0]] >= 0)]
+                                 if names else None, diagonal)
+    warnings += _doubt_warnings(regions)
+    vertex_doubt = np.zeros(len(X))
+    vertex_doubt[inner] = doubt
     if opts.project:
         X[inner] = closest[inner]
         d2[inner] = 0.0  # now on the target surface
     distances = np.sqrt(d2)
     target_distances = np.sqrt(igl.point_mesh_squared_distance(Vt, X, Fs)[0])
-    return NricpResult(X, distances, target_distances, history, (scale, R, t), warnings)
+    return NricpResult(X, distances, target_distances, history, (scale, R, t), warnings, regions, vertex_doubt)
 
 
 class _SkinningSpace:
@@ -149,7 +167,7 @@ class _SkinningSpace:
 
     def __init__(self, P, F, opts):
         n = len(P)
-        self.F, self.n = F, n
+        self.P, self.F, self.n = P, F, n
         L = igl.cotmatrix(P, F).tocoo()
         off = L.row != L.col
         i, j = L.row[off], L.col[off]
@@ -239,6 +257,12 @@ def _fit(space, target, landmarks, opts, diagonal, report):
     correspondences with the local (rotations) and global (handles) ARAP steps."""
     M, n = space.M, space.n
     Vt = target.V
+    geodesic = len(landmarks) >= 3 and opts.geodesic_weight > 0 and opts.geodesic_steps > 0
+    if geodesic:
+        # Position and geodesic place in one search space, each in units of its mesh's size.
+        Gs = _geodesic_descriptors(space.P, space.F, landmarks[:, 0])
+        Gt = _geodesic_descriptors(Vt, target.F, landmarks[:, 1])
+        size = np.sqrt(surface_area(Vt, target.F))
     samples = np.arange(0, n, max(1, n // opts.samples))
     Ms = M[samples]
     sample_weight = SURFACE_WEIGHT * space.area[samples] * (n / len(samples))
@@ -279,16 +303,28 @@ def _fit(space, target, landmarks, opts, diagonal, report):
                 # points move along the planes, so the data term's matrix is kept.
                 X = M @ theta
                 normals = igl.per_vertex_normals(X, space.F)
-                # Source samples to the target: the closest point on its surface, and that face's plane.
-                d2, face, closest = target.tree.squared_distance(Vt, target.F, X[samples])
-                n_t = target.face_normals[face]
-                ok = (d2 < too_far) & ~target.boundary_face[face] \
-                    & (np.einsum("ij,ij->i", normals[samples], n_t) > cos_limit)
+                share = opts.geodesic_weight * 0.5 ** step if geodesic and step < opts.geodesic_steps else 0.0
+                if share:
+                    # Source samples to the target vertex nearest in position and geodesic place.
+                    joint = cKDTree(np.concatenate([Vt / size, share * Gt], axis=1))
+                    j = joint.query(np.concatenate([X[samples] / size, share * Gs[samples]], axis=1))[1]
+                    closest, n_t = Vt[j], target.vertex_normals[j]
+                    ok = ~target.boundary_vertex[j]
+                else:
+                    # Source samples to the target: the closest point on its surface, and that face's plane.
+                    d2, face, closest = target.tree.squared_distance(Vt, target.F, X[samples])
+                    n_t = target.face_normals[face]
+                    ok = (d2 < too_far) & ~target.boundary_face[face] \
+                        & (np.einsum("ij,ij->i", normals[samples], n_t) > cos_limit)
                 weighted_s = (Ms * (ok * sample_weight)[:, None]).T
                 data = weighted_s @ Ms
                 # Target samples to the source's tangent plane at the nearest source vertex.
                 if opts.symmetric_weight > 0:
-                    nearest = cKDTree(X, balanced_tree=False, compact_nodes=False).query(target_points)[1]
+                    if share:
+                        joint = cKDTree(np.concatenate([X / size, share * Gs], axis=1))
+                        nearest = joint.query(np.concatenate([target_points / size, share * Gt[t_samples]], axis=1))[1]
+                    else:
+                        nearest = cKDTree(X, balanced_tree=False, compact_nodes=False).query(target_points)[1]
                     Mn, n_s = M[nearest], normals[nearest]
                     ok_back = (np.einsum("ij,ij->i", n_s, target.vertex_normals[t_samples]) > cos_limit) \
                         & (((X[nearest] - target_points) ** 2).sum(axis=1) < too_far)
@@ -312,6 +348,110 @@ def _fit(space, target, landmarks, opts, diagonal, report):
                 break
         history.append(StiffnessStep(stiffness, iteration, mean_distance, time.perf_counter() - start))
     return M @ theta, history
+
+
+# A region (the vertices nearest a landmark along the surface) is doubtful when, before
+# the final projection hides it, its landmark ended this far from its target point, its
+# triangles changed area this much on average (|log| of the ratio: 0.5 is 1.65x), or it
+# stayed this far from the target surface. Sizes are fractions of the target's diagonal.
+DOUBT_RESIDUAL = 0.03
+DOUBT_STRETCH = 0.5
+DOUBT_DISTANCE = 0.005
+
+
+@dataclass
+class RegionCheck:
+    """The fit around one landmark, as measured without the truth (see DOUBT_*)."""
+
+    landmark: int  # index into the landmark pairs
+    name: str  # what the artist called it, or "landmark k"
+    vertices: int
+    residual: float  # landmark to its target point, x diagonal
+    stretch: float  # mean |log area ratio| of its triangles against the source
+    distance: float  # mean distance to the target before the projection, x diagonal
+    folded: float  # share of its triangles facing against the target surface
+
+    @property
+    def doubtful(self):
+        return self.residual > DOUBT_RESIDUAL or self.stretch > DOUBT_STRETCH or self.distance > DOUBT_DISTANCE
+
+    @property
+    def severity(self):
+        return max(self.residual / DOUBT_RESIDUAL, self.stretch / DOUBT_STRETCH, self.distance / DOUBT_DISTANCE)
+
+
+def _fit_checks(P, X, F, target, face, closest, pairs, names, diagonal):
+    """Per region and per vertex, what says a fit failed: measured before the final projection.
+
+    Returns ``(regions, doubt)``: a RegionCheck per landmark (none without 3 landmarks)
+    and per vertex its worst measure relative to its threshold (1: at the threshold).
+    """
+    stretch = np.abs(np.log(np.clip(_ratio(igl.doublearea(X, F), igl.doublearea(P, F)), 1e-6, 1e6)))
+    facing = np.einsum("ij,ij->i", np.nan_to_num(igl.per_face_normals(X, F, np.array([0.0, 0.0, 1.0]))),
+                       target.face_normals[face[F[:, 0]]])
+    distance = np.sqrt(((X - closest) ** 2).sum(axis=1)) / diagonal
+    vertex_stretch = np.zeros(len(X))
+    np.maximum.at(vertex_stretch, F.ravel(), np.repeat(stretch, 3))
+    doubt = np.maximum(vertex_stretch / DOUBT_STRETCH, distance / DOUBT_DISTANCE)
+    if len(pairs) < 3:
+        return [], doubt
+    region = np.argmin(_geodesic_descriptors(P, F, pairs[:, 0]), axis=1)
+    face_region = region[F[:, 0]]
+    residual = np.linalg.norm(X[pairs[:, 0]] - target.V[pairs[:, 1]], axis=1) / diagonal
+    checks = []
+    for k in range(len(pairs)):
+        mine, faces = region == k, face_region == k
+        if not mine.any():
+            continue
+        name = names[k] if names is not None and k < len(names) and names[k] else f"landmark {k + 1}"
+        checks.append(RegionCheck(k, name, int(mine.sum()), float(residual[k]),
+                                  float(stretch[faces].mean()) if faces.any() else 0.0,
+                                  float(distance[mine].mean()), float((facing[faces] < 0).mean()) if faces.any() else 0.0))
+    for check in checks:
+        doubt[region == check.landmark] = np.maximum(doubt[region == check.landmark], check.residual / DOUBT_RESIDUAL)
+    return checks, doubt
+
+
+def _ratio(a, b):
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(b > 0, a / np.where(b > 0, b, 1.0), 1.0)
+
+
+def _doubt_warnings(checks):
+    """Sentences naming the doubtful regions, worst first, and what to do about each."""
+    doubtful = sorted((c for c in checks if c.doubtful), key=lambda c: -c.severity)
+    out = []
+    for c in doubtful[:3]:
+        why = []
+        if c.residual > DOUBT_RESIDUAL:
+            why.append(f"the landmark ended {100 * c.residual:.1f} % of the size from its point on the target")
+        if c.stretch > DOUBT_STRETCH:
+            why.append(f"its surface is stretched or squashed {np.exp(c.stretch):.1f}x on average")
+        if c.distance > DOUBT_DISTANCE:
+            why.append(f"it stayed {100 * c.distance:.1f} % of the size off the target")
+        out.append(f"The registration looks wrong around {c.name}: " + "; ".join(why) +
+                   f". Check that {c.name} marks the same place on both meshes, or add a landmark near it.")
+    if len(doubtful) > 3:
+        out.append(f"{len(doubtful) - 3} more region(s) look wrong: see the heat map (red is doubtful).")
+    return out
+
+
+def _geodesic_descriptors(V, F, marks):
+    """Each vertex's place relative to the landmarks: log of its distances to them along the edges.
+
+    In units of the mesh's size, so a scan's scale does not count; the log makes a
+    distance's error count relative to the distance, so the landmarks near a vertex
+    place it. Unreachable landmarks (another piece of the mesh) count as far.
+    """
+    edges = np.unique(np.sort(F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), axis=0)
+    edges = edges[edges[:, 0] != edges[:, 1]]  # index-degenerate faces (igl.edges misreads them)
+    length = np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1)
+    length = np.maximum(length, 1e-12 * length.max(initial=1.0))  # welded copies stay joined
+    graph = sp.coo_matrix((length, (edges[:, 0], edges[:, 1])), shape=(len(V), len(V))).tocsr()
+    D = dijkstra(graph, directed=False, indices=np.asarray(marks)).T
+    reached = np.isfinite(D)
+    D = np.where(reached, D, 2.0 * D[reached].max(initial=1.0))
+    return np.log(D / max(np.sqrt(surface_area(V, F)), 1e-300) + 0.01)
 
 
 def _landmark_pairs(landmarks, n_source, n_target):
@@ -366,17 +506,28 @@ class _Target:
         # nothing is pulled onto the rim of a hole: faces with a boundary edge get no correspondences
         self.boundary_face = np.zeros(len(F), dtype=bool)
         self.boundary_face[first[count == 1] // 3] = True
+        self.boundary_vertex = np.zeros(len(V), dtype=bool)
+        self.boundary_vertex[F[self.boundary_face].ravel()] = True
 
 
 def _similarity(Vs, Fs, target, pairs, diagonal):
-    """x -> s R x + t: Procrustes on 3+ landmarks, else centroids, principal axes and rigid ICP."""
+    """x -> s R x + t: Procrustes on 3+ landmarks, else centroids, principal axes and rigid ICP.
+
+    The scale is the surfaces' area ratio, not the landmarks' best fit: landmarks of
+    poses far apart are not related by a similarity, and their fit shrinks the source
+    (to 0.42 of the right scale on a lion lying down).
+    """
     if len(pairs) >= 3:
         A, B = Vs[pairs[:, 0]], target.V[pairs[:, 1]]
         spread = min(bounding_box_diagonal(A) / bounding_box_diagonal(Vs), bounding_box_diagonal(B) / diagonal)
         if not spread > 1e-6:  # distinct vertices at one place (welded copies): no pose to fit
             raise EStopError("The landmarks sit at one point on a mesh (different vertices in the same place): "
                              "spread them over the body.")
-        s, R, t = igl.procrustes(A, B, True, False)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.sqrt(surface_area(target.V, target.F) / surface_area(Vs, Fs))
+        if not (np.isfinite(s) and s > 0):  # no area on a side: the landmarks' own scale
+            s = igl.procrustes(A, B, True, False)[0]
+        _, R, t = igl.procrustes(s * A, B, False, False)
         if not (np.isfinite(s) and s > 0 and np.isfinite(R).all() and np.isfinite(t).all()):
             raise EStopError(f"The landmarks give no valid alignment (scale {s:.3g}): check that each pair "
                              "marks the same place on both meshes.")

@@ -71,24 +71,29 @@ class ESTOPMOTION_OT_register_chain(StepTiming, JobOperator, bpy.types.Operator)
         targets = []
         for pose in poses[1:]:
             Vt = mesh_bridge.vertex_array(pose.object, pose.name, space_of=base)
-            landmarks = ()
+            landmarks, names = (), None
             if pose.landmarks_file:
                 pairs, _, _ = load_landmarks(bpy.path.abspath(pose.landmarks_file))
                 landmarks = [(p.source_index, p.target_index) for p in pairs]
+                names = [p.name for p in pairs]
             same = mesh_bridge.same_connectivity(base, pose.object)  # then it needs no registration
-            targets.append((pose.name, Vt, mesh_bridge.triangle_array(pose.object), landmarks, same))
+            targets.append((pose.name, Vt, mesh_bridge.triangle_array(pose.object), landmarks, names, same))
         steps, base_name = self.steps, base.name
         frame_start = self.frame_start if self.keyframe else None
         frame_step = self.frame_step
 
+        warnings = []  # the registrations' doubts, reported when the shot is written
+
         def work(progress):
             keys = [Vs]
-            for k, (name, Vt, Ft, landmarks, same) in enumerate(targets):
+            for k, (name, Vt, Ft, landmarks, names, same) in enumerate(targets):
                 if same:
                     keys.append(Vt)
                     continue
                 part = lambda f, m, k=k, name=name: progress((k + f) / (len(targets) + 1), f"{name}: {m}")
-                keys.append(register_nricp(Vs, Fs, Vt, Ft, landmarks, progress=part).vertices)
+                result = register_nricp(Vs, Fs, Vt, Ft, landmarks, progress=part, landmark_names=names)
+                warnings.extend(f"{name}: {w}" for w in result.warnings)
+                keys.append(result.vertices)
             if progress(len(targets) / (len(targets) + 1), "In-betweens") is False:
                 raise EStopError("Cancelled.")
             named = []
@@ -106,6 +111,8 @@ class ESTOPMOTION_OT_register_chain(StepTiming, JobOperator, bpy.types.Operator)
             holds = [hold] + [hold if pose_time(name) % 1 == 0 else None for name, _ in named]  # key poses: whole times
             shape_key_animation.write_stepped_poses(context.scene, bpy.data.objects[base_name], named,
                                                     frame_start, frame_step, holds, boil)
+            for warning in warnings:
+                self.report({'WARNING'}, warning)
             self.report({'INFO'}, f"Shot on '{base_name}': {len(targets) + 1} key poses, {len(named)} shape keys")
             return {'FINISHED'}
 

@@ -2,7 +2,6 @@ import bpy
 
 from ..core.errors import EStopError
 from ..core.landmarks import landmark_warnings
-from ..core.meshcheck import bounding_box_diagonal
 from ..core.metrics import heat_colours
 from ..core.nricp import register_nricp
 from ..estopmotion_addon import mesh_bridge
@@ -11,7 +10,7 @@ from .landmarks import scene_pairs
 from .pairing import source_and_target
 
 REGISTERED_KEY = "EStop registered"
-DISTANCE_COLOURS = "EStop distance"
+DOUBT_COLOURS = "EStop doubt"
 
 
 class ESTOPMOTION_OT_register(JobOperator, bpy.types.Operator):
@@ -38,9 +37,10 @@ class ESTOPMOTION_OT_register(JobOperator, bpy.types.Operator):
                 raise EStopError(warning)
             self.report({'WARNING'}, warning)
         landmarks = [(p.source_index, p.target_index) for p in pairs]
+        names = [p.name for p in pairs]
 
         def work(progress):
-            return register_nricp(Vs, Fs, Vt, Ft, landmarks, progress=progress)
+            return register_nricp(Vs, Fs, Vt, Ft, landmarks, progress=progress, landmark_names=names)
 
         def finish(context, result):
             write_registration(self, context, source.name, target.name, result)
@@ -57,13 +57,12 @@ def read_pair(source, target):
 
 
 def write_registration(operator, context, source_name, target_name, result):
-    """The registered pose as shape key, its distance heat map, and the report."""
+    """The registered pose as shape key, the heat map of where it is doubtful (red), and the report."""
     source = bpy.data.objects[source_name]
     if len(source.data.vertices) != len(result.vertices):
         raise EStopError(f"'{source_name}' changed while it was being registered: run Register again.")
     mesh_bridge.write_shape_keys(source, [(REGISTERED_KEY, result.vertices)])
-    diagonal = bounding_box_diagonal(result.vertices)
-    mesh_bridge.write_point_colours(source, DISTANCE_COLOURS, heat_colours(result.distances, 0.01 * diagonal))
+    mesh_bridge.write_point_colours(source, DOUBT_COLOURS, heat_colours(result.doubt, 1.0))
     rmse, hausdorff = result.rmse, result.hausdorff
     state = context.scene.estopmotion
     state.last_registration = f"{source_name} -> {target_name}"

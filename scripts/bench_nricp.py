@@ -1,5 +1,6 @@
-"""Registration benchmark (``make bench-nricp``): cheburashka rest onto four re-meshed
-poses with 12 farthest-point landmarks; ours beside trimesh's ``nricp_amberg``.
+"""Registration benchmark (``make bench-nricp``): per family (cheburashka rest onto four
+re-meshed poses; lion pose 1 onto poses 2-9, far apart), 16 farthest-point landmarks;
+ours beside trimesh's ``nricp_amberg``, and whether each pair above 2 % was warned about.
 
 Ground-truth RMSE: registered vertex i against the true pose's vertex i, as % of the
 rest pose's bounding-box diagonal. Surface distance: to the re-meshed target. One small
@@ -60,6 +61,13 @@ def memory_case():
           f"peak memory {peak:.2f} GB (target <= 6 GB) -> {'met' if peak <= 6 else 'MISSED'}")
 
 
+FAMILIES = {  # folder, rest pose, poses: cheburashka close to its rest pose, the lion far from it
+    "cheburashka": (FOLDER, "cheburashka_rest", POSES),
+    "lion": (FOLDER.parent / "lion", "1", [str(k) for k in range(2, 10)]),
+}
+LANDMARKS = 16
+
+
 def main():
     if not FOLDER.exists():
         sys.exit(f"needs {FOLDER}")
@@ -71,33 +79,47 @@ def main():
     V0, V1, F = tentacle_character(40.0, rings=20, segments=10)
     register_nricp(V0, F, V1, F, [(i, i) for i in (0, 50, 120, len(V0) - 1)])  # loads the libraries
 
-    rows = []
-    print(f"{'pose':24s} {'method':12s} {'gt rmse %':>10s} {'mean dist %':>12s} {'max dist %':>11s} {'time s':>8s}")
-    for pose in POSES:
-        Vs, Fs, Vt, Ft, landmarks, truth = registration_case(FOLDER, pose)
-        diagonal = igl.bounding_box_diagonal(Vs)
-        for method in ("E-StopMotion", "trimesh"):
-            start = time.perf_counter()
-            if method == "trimesh":
-                V = trimesh_amberg(Vs, Fs, Vt, Ft, landmarks)
-            else:
-                V = register_nricp(Vs, Fs, Vt, Ft, landmarks).vertices
-            seconds = time.perf_counter() - start
-            d = surface_distance(V, Vt, Ft) / diagonal * 100
-            error = 100 * ground_truth_rmse(V, truth, Vs)
-            rows.append((pose, method, error, seconds))
-            print(f"{pose:24s} {method:12s} {error:10.3f} {d.mean():12.4f} {d.max():11.4f} {seconds:8.2f}", flush=True)
-    ours = [r for r in rows if r[1] == "E-StopMotion"]
-    theirs = [r for r in rows if r[1] == "trimesh"]
-    median = lambda values: float(np.median(values))
-    e_ours, e_theirs = median([r[2] for r in ours]), median([r[2] for r in theirs])
-    t_ours, t_theirs = median([r[3] for r in ours]), median([r[3] for r in theirs])
+    print(f"{LANDMARKS} farthest-point landmarks, re-meshed targets; ground-truth RMSE and distance in % of the diagonal")
+    print(f"{'pose':28s} {'method':12s} {'gt rmse %':>10s} {'mean dist %':>12s} {'time s':>8s}  warnings")
+    summary = []
+    for family, (folder, rest, poses) in FAMILIES.items():
+        rows = []
+        for pose in poses:
+            Vs, Fs, Vt, Ft, landmarks, truth = registration_case(folder, pose, LANDMARKS, rest=rest)
+            diagonal = igl.bounding_box_diagonal(Vs)
+            for method in ("E-StopMotion", "trimesh"):
+                start = time.perf_counter()
+                warned = ""
+                if method == "trimesh":
+                    V = trimesh_amberg(Vs, Fs, Vt, Ft, landmarks)
+                else:
+                    result = register_nricp(Vs, Fs, Vt, Ft, landmarks)
+                    V = result.vertices
+                    doubts = [w for w in result.warnings if "looks wrong" in w]
+                    warned = f"{len(doubts)} region(s)" if doubts else "none"
+                seconds = time.perf_counter() - start
+                d = surface_distance(V, Vt, Ft) / diagonal * 100
+                error = 100 * ground_truth_rmse(V, truth, Vs)
+                rows.append((pose, method, error, seconds, warned))
+                print(f"{family + ' ' + pose:28s} {method:12s} {error:10.3f} {d.mean():12.4f} {seconds:8.2f}  {warned}",
+                      flush=True)
+        summary.append((family, rows))
     print()
-    print(f"median ground-truth RMSE: ours {e_ours:.3f} %, trimesh {e_theirs:.3f} % (ratio {e_ours / e_theirs:.2f})")
-    print(f"median time per pair:     ours {t_ours:.2f} s, trimesh {t_theirs:.2f} s (ratio {t_ours / t_theirs:.2f})")
-    print(f"target: median RMSE <= 0.8 %: {'met' if e_ours <= 0.8 else 'MISSED'}; <= 1 s per pair: "
-          f"{'met' if t_ours <= 1.0 else 'MISSED'}; <= 1/3 of trimesh's error: "
-          f"{'met' if e_ours <= e_theirs / 3 else 'MISSED'}, and time: {'met' if t_ours <= t_theirs / 3 else 'MISSED'}")
+    print(f"{'family':12s} {'ours: median':>13s} {'worst':>7s} {'trimesh: median':>16s} {'worst':>7s} "
+          f"{'time/pair':>10s} {'pairs worse than trimesh':>25s} {'pairs > 2 % unwarned':>21s}")
+    met = True
+    for family, rows in summary:
+        ours = [r for r in rows if r[1] == "E-StopMotion"]
+        theirs = [r for r in rows if r[1] == "trimesh"]
+        e_ours, e_theirs = [r[2] for r in ours], [r[2] for r in theirs]
+        worse = sum(a > b for a, b in zip(e_ours, e_theirs))
+        silent = sum(r[2] > 2.0 and r[4] == "none" for r in ours)
+        seconds = float(np.median([r[3] for r in ours]))
+        print(f"{family:12s} {np.median(e_ours):12.3f}% {max(e_ours):6.2f}% {np.median(e_theirs):15.3f}% "
+              f"{max(e_theirs):6.2f}% {seconds:9.2f}s {worse:25d} {silent:21d}")
+        met &= np.median(e_ours) <= 0.8 and max(e_ours) <= 2.0 and worse == 0 and seconds <= 1.0 and silent == 0
+    print(f"targets (median <= 0.8 %, worst <= 2 %, never worse than trimesh, <= 1 s per pair, every pair above 2 % "
+          f"warned) on every family: {'met' if met else 'MISSED'}")
 
 
 if __name__ == "__main__":

@@ -19,9 +19,9 @@ def remeshed(V, F, edge_percent=1.0):
     return mesh.vertex_matrix().astype(np.float64), mesh.face_matrix().astype(np.int64)
 
 
-def registration_case(folder, pose, landmark_count=12):
+def registration_case(folder, pose, landmark_count=12, rest="cheburashka_rest"):
     """(source V, source F, target V, target F, landmarks, ground truth V)."""
-    Vs, Fs = igl.read_triangle_mesh(str(folder / "cheburashka_rest.obj"))
+    Vs, Fs = igl.read_triangle_mesh(str(folder / f"{rest}.obj"))
     Vg, _ = igl.read_triangle_mesh(str(folder / f"{pose}.obj"))
     Fs = Fs.astype(np.int64)
     Vt, Ft = remeshed(Vg, Fs)

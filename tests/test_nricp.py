@@ -1,3 +1,6 @@
+import re
+
+import igl
 import numpy as np
 import pytest
 
@@ -32,6 +35,31 @@ def test_registration_onto_a_remeshed_pose_finds_the_true_correspondence(folder,
     # far better than the landmark-driven similarity alone
     scale, R, t = result.similarity
     assert ground_truth_rmse(scale * Vs @ R.T + t, truth, Vs) > 2 * ground_truth_rmse(result.vertices, truth, Vs)
+    if bound < 0.01:  # a good fit raises no doubt (poses-2/01 ends 3.3 % off at one landmark, and says so)
+        assert not [w for w in result.warnings if "looks wrong" in w]
+        assert (result.doubt > 1).mean() < 0.05
+
+
+@pytest.mark.parametrize("pose, bound", [("5", 0.045), ("7", 0.065)])
+def test_a_lion_far_from_its_first_pose_registers_and_says_where_it_is_doubtful(pose, bound):
+    """Lion pose 1 onto pose 5 (it lies down; vertices move up to 65 % of the size) and 7
+    (it crouches and turns its head), 16 landmarks, re-meshed targets.
+
+    Measured 3.29 % and 5.12 %; before the geodesic start and the area scale, 16.9 % and
+    6.9 %. Both are above 2 %, so each must warn and name a region, and the doubt map
+    must be red where the error is.
+    """
+    Vs, Fs, Vt, Ft, landmarks, truth = registration_case(require_shared("lion"), pose, 16, rest="1")
+    names = [f"mark {i + 1}" for i in range(len(landmarks))]
+    result = register_nricp(Vs, Fs, Vt, Ft, landmarks, landmark_names=names)
+    assert ground_truth_rmse(result.vertices, truth, Vs) <= bound
+    assert any(re.match(r"The registration looks wrong around mark \d+: ", w) for w in result.warnings)
+    error = np.linalg.norm(result.vertices - truth, axis=1)
+    doubtful = result.doubt > 1
+    assert error[doubtful].mean() > 2 * error[~doubtful].mean()
+    # the landmarks of a lying lion are no similarity: their own fit shrank it to 0.42 of its size (pose 7)
+    area_ratio = np.sqrt(igl.doublearea(truth, Fs).sum() / igl.doublearea(Vs, Fs).sum())
+    assert result.similarity[0] == pytest.approx(area_ratio, rel=0.03)
 
 
 def test_similar_poses_align_without_landmarks(folder):

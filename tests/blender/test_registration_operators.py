@@ -83,8 +83,12 @@ def test_register_writes_the_registered_pose_heat_map_and_report(capsys):
     assert bpy.ops.estopmotion.register() == {'FINISHED'}
     registered = shape_key_positions(source, "EStop registered")
     assert ground_truth_rmse(registered, truth @ M[:3, :3].T + M[:3, 3], Vs) <= 0.009
-    colours = source.data.color_attributes["EStop distance"]
+    colours = source.data.color_attributes["EStop doubt"]
     assert colours.domain == 'POINT' and len(colours.data) == len(Vs)
+    rgba = np.empty(4 * len(Vs), dtype=np.float32)
+    colours.data.foreach_get("color", rgba)
+    rgba = rgba.reshape(-1, 4)
+    assert (rgba[:, 0] > rgba[:, 2]).mean() < 0.1  # a good fit: mostly blue (red is doubtful)
     state = bpy.context.scene.estopmotion
     assert state.last_registration == "Rest -> Scan" and state.last_registration_rmse < 1e-6
     assert 0 < state.last_registration_hausdorff < 0.05
