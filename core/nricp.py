@@ -60,8 +60,11 @@ class NricpOptions:
     handles: int = 24  # affine handles of the skinning subspace; more follow detail, fewer slide less
     samples: int = 1000  # correspondences per iteration, each way
     rotation_groups: int = 3000  # ARAP rotations: one per vertex up to this many vertices, else per group of them
-    landmark_weight: float = 15.0  # per landmark, in the data term's units
-    landmark_until: float = 1.5  # landmarks are dropped below this stiffness
+    # Landmarks pull hard while the fit is stiff, so a limb far from its place gets there before
+    # closest points can map it elsewhere, and are dropped for the fine fit, so a click a little
+    # off its point does not dent the surface (measured with clicks up to 2 % of the size off).
+    landmark_weight: float = 250.0  # per landmark, in the data term's units (the surface weighs 1e4)
+    landmark_until: float = 6.0  # landmarks are dropped below this stiffness
     prewarp_iterations: int = 5  # landmark-only steps before the first closest point
     prewarp_stiffness: float = 0.75
     symmetric_weight: float = 1.0  # target-to-source term; 0 turns it off

@@ -320,7 +320,9 @@ def figure_poses(build="biped", surface="plain", seed=0, poses=({},), resolution
     """Key poses of one clay figure (``clay_figure``) sharing its connectivity, skinned by part: a
     vertex follows a posed part by its soft membership of that part against every other part.
     Each pose is a dict: ``arm`` turns the right arm that many degrees up about its shoulder,
-    ``head`` turns the head (and ears) that many degrees about the vertical through the neck.
+    ``head`` turns the head (and ears) that many degrees about the vertical through the neck,
+    ``leg`` (figures with legs) lifts the right leg that many degrees forward about its hip,
+    ``lie`` lays the whole figure that many degrees back about the x axis (after the rest).
     Returns ``(list of vertices per pose, faces, colours)``; ``{}`` is the figure as modelled."""
     from .arap import rotation_matrices
 
@@ -338,15 +340,25 @@ def figure_poses(build="biped", surface="plain", seed=0, poses=({},), resolution
     groups = {"arm": ([arm, arm + 1], np.asarray(parts[arm][1], dtype=np.float64), (0.0, -1.0, 0.0)),
               "head": ([head, *ears], np.asarray(parts[head][1], dtype=np.float64) - (0, 0, parts[head][2][2]),
                        (0.0, 0.0, 1.0))}
+    legs = [i for i, p in enumerate(parts[:-1]) if p[0] == "c" and p[1][0] > 0 and parts[i + 1][0] == "e"
+            and np.allclose(parts[i + 1][2][0], 0.13)]  # the right leg: a limb ending in a flat foot
+    if legs:
+        groups["leg"] = ([legs[0], legs[0] + 1], np.asarray(parts[legs[0]][1], dtype=np.float64), (-1.0, 0.0, 0.0))
     posed = []
     for pose in poses:
         X = V.copy()
         for name, degrees in pose.items():
+            if name == "lie":
+                continue
+            if name not in groups:
+                raise ValueError(f"a {build} has no {name} to pose")
             members, pivot, axis = groups[name]
             weight = closeness[members].sum(axis=0)
             weight[weight < 1e-6] = 0.0  # the far body does not move at all
             turned = (V - pivot) @ rotation_matrices([np.radians(degrees) * np.asarray(axis)])[0].T + pivot
             X += weight[:, None] * (turned - V)
+        if "lie" in pose:
+            X = X @ rotation_matrices([np.radians(pose["lie"]) * np.array([1.0, 0.0, 0.0])])[0].T
         posed.append(X)
     return posed, F, colours
 

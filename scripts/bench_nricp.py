@@ -1,6 +1,8 @@
-"""Registration benchmark (``make bench-nricp``): per family (cheburashka rest onto four
-re-meshed poses; lion pose 1 onto poses 2-9, far apart), 16 farthest-point landmarks;
-ours beside trimesh's ``nricp_amberg``, and whether each pair above 2 % was warned about.
+"""Registration benchmark (``make bench-nricp``): per family, 16 farthest-point landmarks,
+re-meshed targets; ours beside trimesh's ``nricp_amberg``, and whether each pair above 2 %
+was warned about. Families: cheburashka rest onto four poses; lion pose 1 onto poses 2-9
+(far apart); four generated clay figures, each with the head turned 90 degrees and an arm
+150 degrees up, and lying down with a leg lifted 90 degrees and an arm 120 degrees up.
 
 Ground-truth RMSE: registered vertex i against the true pose's vertex i, as % of the
 rest pose's bounding-box diagonal. Surface distance: to the re-meshed target. One small
@@ -22,7 +24,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
 from core.nricp import register_nricp  # noqa: E402
-from registration_cases import farthest_points, ground_truth_rmse, registration_case  # noqa: E402
+from registration_cases import farthest_points, ground_truth_rmse, registration_case, remeshed  # noqa: E402
 
 FOLDER = ROOT.parent / "shared" / "data" / "cheburashka"
 POSES = ["poses-1_cheburashka-1", "poses-2_cheburashka-01", "poses-2_cheburashka-05", "poses-2_cheburashka-09"]
@@ -64,8 +66,23 @@ def memory_case():
 FAMILIES = {  # folder, rest pose, poses: cheburashka close to its rest pose, the lion far from it
     "cheburashka": (FOLDER, "cheburashka_rest", POSES),
     "lion": (FOLDER.parent / "lion", "1", [str(k) for k in range(2, 10)]),
+    "generated": (None, None, [(build, seed, pose) for build, seed in
+                               (("biped", 0), ("stocky", 1), ("long_ears", 2), ("arm_on_body", 3))
+                               for pose in ({"arm": 150, "head": 90}, {"arm": 120, "leg": 90, "lie": 90})]),
 }
 LANDMARKS = 16
+
+
+def generated_case(build, seed, pose):
+    """A clay figure of the reconstruction benchmark, skinned and posed far from its rest pose:
+    the truth is known per vertex. The same case form as ``registration_case``."""
+    from core.procedural import figure_poses
+
+    (V0, V1), F, _ = figure_poses(build, "plain", seed, ({}, pose), resolution=64)
+    Vt, Ft = remeshed(V1, F)
+    source = farthest_points(V0, LANDMARKS)
+    target = np.array([np.argmin(np.linalg.norm(Vt - V1[i], axis=1)) for i in source])
+    return V0, F, Vt, Ft, list(zip(source, target)), V1
 
 
 def main():
@@ -80,12 +97,17 @@ def main():
     register_nricp(V0, F, V1, F, [(i, i) for i in (0, 50, 120, len(V0) - 1)])  # loads the libraries
 
     print(f"{LANDMARKS} farthest-point landmarks, re-meshed targets; ground-truth RMSE and distance in % of the diagonal")
-    print(f"{'pose':28s} {'method':12s} {'gt rmse %':>10s} {'mean dist %':>12s} {'time s':>8s}  warnings")
+    print(f"{'pose':44s} {'method':12s} {'gt rmse %':>10s} {'mean dist %':>12s} {'time s':>8s}  warnings")
     summary = []
     for family, (folder, rest, poses) in FAMILIES.items():
         rows = []
         for pose in poses:
-            Vs, Fs, Vt, Ft, landmarks, truth = registration_case(folder, pose, LANDMARKS, rest=rest)
+            if folder is None:
+                Vs, Fs, Vt, Ft, landmarks, truth = generated_case(*pose)
+                build, _, moves = pose
+                pose = build + " " + ",".join(f"{k}{v}" for k, v in moves.items())
+            else:
+                Vs, Fs, Vt, Ft, landmarks, truth = registration_case(folder, pose, LANDMARKS, rest=rest)
             diagonal = igl.bounding_box_diagonal(Vs)
             for method in ("E-StopMotion", "trimesh"):
                 start = time.perf_counter()
@@ -101,7 +123,7 @@ def main():
                 d = surface_distance(V, Vt, Ft) / diagonal * 100
                 error = 100 * ground_truth_rmse(V, truth, Vs)
                 rows.append((pose, method, error, seconds, warned))
-                print(f"{family + ' ' + pose:28s} {method:12s} {error:10.3f} {d.mean():12.4f} {seconds:8.2f}  {warned}",
+                print(f"{family + ' ' + pose:44s} {method:12s} {error:10.3f} {d.mean():12.4f} {seconds:8.2f}  {warned}",
                       flush=True)
         summary.append((family, rows))
     print()
