@@ -518,7 +518,9 @@ def _similarity(Vs, Fs, target, pairs, diagonal):
 
     The scale is the surfaces' area ratio, not the landmarks' best fit: landmarks of
     poses far apart are not related by a similarity, and their fit shrinks the source
-    (to 0.42 of the right scale on a lion lying down).
+    (to 0.42 of the right scale on a lion lying down). Where holes could hide more
+    than 2 % of either surface, the area ratio is off by them, and the landmarks' fit
+    gives the scale as before.
     """
     if len(pairs) >= 3:
         A, B = Vs[pairs[:, 0]], target.V[pairs[:, 1]]
@@ -526,9 +528,9 @@ def _similarity(Vs, Fs, target, pairs, diagonal):
         if not spread > 1e-6:  # distinct vertices at one place (welded copies): no pose to fit
             raise EStopError("The landmarks sit at one point on a mesh (different vertices in the same place): "
                              "spread them over the body.")
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = np.sqrt(surface_area(target.V, target.F) / surface_area(Vs, Fs))
-        if not (np.isfinite(s) and s > 0):  # no area on a side: the landmarks' own scale
+        source_area, target_area = surface_area(Vs, Fs), surface_area(target.V, target.F)
+        s = np.sqrt(target_area / source_area) if source_area > 0 and target_area > 0 else np.nan
+        if not np.isfinite(s) or max(_hole_share(Vs, Fs, source_area), _hole_share(target.V, target.F, target_area)) > 0.02:
             s = igl.procrustes(A, B, True, False)[0]
         _, R, t = igl.procrustes(s * A, B, False, False)
         if not (np.isfinite(s) and s > 0 and np.isfinite(R).all() and np.isfinite(t).all()):
@@ -558,6 +560,14 @@ def _similarity(Vs, Fs, target, pairs, diagonal):
             "spread over the body (10-15 is best)."
         )
     return scale, best[1], best[2]
+
+
+def _hole_share(V, F, area):
+    """At most how much of the surface its holes could hide: a disc with all their rims' length."""
+    halves = np.sort(F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    edges, count = np.unique(halves, axis=0, return_counts=True)
+    rim = np.linalg.norm(V[edges[count == 1, 0]] - V[edges[count == 1, 1]], axis=1).sum()
+    return rim ** 2 / (4 * np.pi * area) if area > 0 else np.inf
 
 
 def _principal_axes(P):

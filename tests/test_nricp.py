@@ -73,6 +73,21 @@ def test_similar_poses_align_without_landmarks(folder):
     assert result.similarity[0] == pytest.approx(1.5, rel=0.05)
 
 
+def test_a_scan_with_a_big_hole_keeps_its_scale(folder):
+    """The scale comes from the surfaces' areas, unless holes could hide part of one: a target
+    scanned without the top of its head (about a tenth of its area) is not shrunk to fit."""
+    Vs, Fs, Vt, Ft, landmarks, _ = registration_case(folder, "poses-2_cheburashka-05")
+    kept = Vt[Ft].mean(axis=1)[:, 2] < np.quantile(Vt[:, 2], 0.9)
+    used = np.unique(Ft[kept])
+    index = np.full(len(Vt), -1)
+    index[used] = np.arange(len(used))
+    moved = lambda V: 2.0 * V + [1.0, 0.0, 0.0]
+    landmarks = [(s, index[t]) for s, t in landmarks if index[t] >= 0]
+    result = register_nricp(Vs, Fs, moved(Vt[used]), index[Ft[kept]], landmarks)
+    assert result.similarity[0] == pytest.approx(2.0, rel=0.03)
+    assert any("holes" in w for w in result.warnings)
+
+
 def test_unalignable_meshes_without_landmarks_say_what_to_add():
     import igl
     V0, _, F = tentacle_character(0.0, rings=30, segments=12)
