@@ -153,3 +153,20 @@ def test_picking_a_transformed_object_and_landmark_warnings(two_tetrahedra, exte
     assert state.landmark_warnings == ""
     assert overlay._handles == []  # no drawing without a user interface
     assert not bpy.ops.estopmotion.pick_landmarks.poll()  # needs a 3D viewport to click in
+
+
+def test_make_shot_names_the_region_of_a_far_pose_that_registered_badly(tmp_path, capsys):
+    """Lion pose 1 to pose 5 (it lies down) through Make Shot: the registration is above 2 % of
+    the size (2.96 % measured), so the shot must say where, with the artist's landmark names."""
+    from core.landmarks import LandmarkPair, save_landmarks
+
+    Vs, Fs, Vt, Ft, landmarks, truth = registration_case(require_shared("lion"), "5", 16, rest="1")
+    pairs = [LandmarkPair(int(s), int(t), f"lion mark {k + 1}") for k, (s, t) in enumerate(landmarks)]
+    save_landmarks(tmp_path / "lion.json", pairs)
+    first, lying = mesh_object("Lion 1", Vs, Fs), mesh_object("Lion 5", Vt, Ft)
+    assert bpy.ops.estopmotion.add_key_pose(object=first.name) == {'FINISHED'}
+    assert bpy.ops.estopmotion.add_key_pose(object=lying.name, landmarks_file=str(tmp_path / "lion.json")) == {'FINISHED'}
+    capsys.readouterr()
+    assert bpy.ops.estopmotion.register_chain(steps=1) == {'FINISHED'}
+    assert re.search(r"Lion 5: The registration looks wrong around lion mark \d+: ", capsys.readouterr().out)
+    assert ground_truth_rmse(shape_key_positions(first, "EStop 1.000"), truth, Vs) < 0.045
