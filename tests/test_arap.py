@@ -233,3 +233,18 @@ def test_result_does_not_depend_on_face_order_near_half_turns(cheburashka):
     a = ArapInterpolator(V0, V1, F)(0.5)
     b = ArapInterpolator(V0, V1, F[order])(0.5)
     assert np.abs(a - b).max() <= 1e-9 * diagonal(V0)
+
+
+@pytest.mark.parametrize("degrees", [90.0, 600.0])
+def test_many_inbetweens_from_a_few_solves_match_solving_each(degrees):
+    """``many`` solves a few Chebyshev nodes and interpolates in t: the in-betweens agree with
+    one solve per t to 1e-9 of the size, also for a curl of almost two turns; t = 0 and 1
+    stay the key poses."""
+    V0, V1, F = tentacle_character(degrees, rings=120, segments=24)
+    arap = ArapInterpolator(V0, V1, F)
+    ts = np.r_[0.0, np.arange(1, 24) / 24, 1.0]
+    together = arap.many(ts)
+    one_by_one = np.stack([arap(t) for t in ts])
+    size = np.linalg.norm(np.ptp(V0, axis=0))
+    assert np.abs(together - one_by_one).max() < 1e-9 * size
+    assert np.abs(together[0] - V0).max() < 1e-12 * size and np.abs(together[-1] - V1).max() < 1e-12 * size
