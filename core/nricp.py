@@ -73,6 +73,7 @@ class NricpOptions:
     refresh_every: int = 3  # correspondences, normals and their weights are updated every this many steps
     relaxation: float = 1.9  # over-relaxed global steps: ICP creeps along the surface, this speeds it up
     project: bool = True
+    project_within: float = 0.02  # the final projection moves vertices this close (x target diagonal)
     geodesic_weight: float = 1.0  # share of the landmarks' geodesic distances in the first matches; 0: off
     geodesic_steps: int = 3  # stiffness steps that match on them, the share halving at each
 
@@ -154,8 +155,14 @@ def register_nricp(source_vertices, source_faces, target_vertices, target_faces,
     vertex_doubt = np.zeros(len(X))
     vertex_doubt[inner] = doubt
     if opts.project:
-        X[inner] = closest[inner]
-        d2[inner] = 0.0  # now on the target surface
+        # Only what is already close, facing the same way, moves onto the target: a vertex
+        # far off or on the wrong side would be dragged onto whatever surface is nearest.
+        normals = igl.per_vertex_normals(X[inner], index[Fs])
+        facing = np.einsum("ij,ij->i", np.nan_to_num(normals), target.face_normals[face[inner]]) > 0
+        near = d2[inner] < (opts.project_within * diagonal) ** 2
+        moved = inner[near & facing]
+        X[moved] = closest[moved]
+        d2[moved] = 0.0  # now on the target surface
     distances = np.sqrt(d2)
     target_distances = np.sqrt(igl.point_mesh_squared_distance(Vt, X, Fs)[0])
     return NricpResult(X, distances, target_distances, history, (scale, R, t), warnings, regions, vertex_doubt)

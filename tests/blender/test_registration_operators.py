@@ -90,7 +90,8 @@ def test_register_writes_the_registered_pose_heat_map_and_report(capsys):
     rgba = rgba.reshape(-1, 4)
     assert (rgba[:, 0] > rgba[:, 2]).mean() < 0.1  # a good fit: mostly blue (red is doubtful)
     state = bpy.context.scene.estopmotion
-    assert state.last_registration == "Rest -> Scan" and state.last_registration_rmse < 1e-6
+    # on the scan, but for the few vertices whose nearest surface faces the other way
+    assert state.last_registration == "Rest -> Scan" and state.last_registration_rmse < 1e-3
     assert 0 < state.last_registration_hausdorff < 0.05
     assert re.search(r"RMSE [0-9.e-]+, Hausdorff", capsys.readouterr().out)
     # and the in-betweens run from Basis to it
