@@ -28,7 +28,10 @@ transforms per vertex cannot follow large rotations):
   target samples to the nearest source vertex, both point-to-plane, on a fixed
   number of samples (the cost hardly grows with the mesh) and refreshed every
   few steps (they change slowly).
-A final projection puts every vertex on the target surface.
+A final projection puts every vertex that is already close, facing the same way, on the
+target surface. Each landmark's region is then checked (its landmark's residual, its area
+change, its distance to the target before the projection), and the doubtful ones are
+named in the warnings, because a fit with a limb on the wrong limb looks registered.
 """
 
 import time
@@ -364,7 +367,8 @@ def _fit(space, target, landmarks, opts, diagonal, report):
 # the final projection hides it, its landmark ended this far from its target point, its
 # triangles changed area this much on average (|log| of the ratio: 0.5 is 1.65x), or it
 # stayed this far from the target surface. Sizes are fractions of the target's diagonal.
-DOUBT_RESIDUAL = 0.03
+# A landmark is the one point whose place is known: ending 2 % off it is an error of 2 %.
+DOUBT_RESIDUAL = 0.02
 DOUBT_STRETCH = 0.5
 DOUBT_DISTANCE = 0.005
 
