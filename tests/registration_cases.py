@@ -1,7 +1,8 @@
-"""The registration cases of issue 3, shared by the tests and scripts/bench_nricp.py:
-cheburashka rest -> a pose whose target is re-meshed (pymeshlab isotropic remeshing,
-so connectivity differs), 12 landmarks by farthest-point sampling on the source,
-each mapped to the target vertex nearest the ground-truth point."""
+"""The registration cases of issues 3 and 16, shared by the tests and scripts/bench_nricp.py:
+a rest pose (cheburashka's, or the lion's pose 1) -> a pose whose target is re-meshed
+(pymeshlab isotropic remeshing, so connectivity differs), 12 or 16 landmarks by
+farthest-point sampling on the source, each mapped to the target vertex nearest the
+ground-truth point."""
 
 import igl
 import numpy as np
