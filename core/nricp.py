@@ -147,12 +147,14 @@ def register_nricp(source_vertices, source_faces, target_vertices, target_faces,
         raise EStopError("Registration cancelled.")
     space = _SkinningSpace(P[inner], index[Fs], opts)
     landmarks_inner = np.stack([index[active[:, 0]], active[:, 1]], axis=1)
-    fitted, history = _fit(space, target, landmarks_inner, opts, diagonal, report)
+    # each source vertex's geodesic place relative to the landmarks: the fit's first matches and the checks' regions
+    places = _geodesic_descriptors(P[inner], index[Fs], landmarks_inner[:, 0]) if len(landmarks_inner) >= 3 else None
+    fitted, history = _fit(space, target, landmarks_inner, places, opts, diagonal, report)
     X[inner] = fitted
 
     d2, face, closest = target.tree.squared_distance(Vt, Ft, X)
     regions, doubt = _fit_checks(P[inner], X[inner], index[Fs], target, face[inner], closest[inner],
-                                 landmarks_inner, [names[i] for i in np.flatnonzero(index[pairs[:, 0]] >= 0)]
+                                 landmarks_inner, places, [names[i] for i in np.flatnonzero(index[pairs[:, 0]] >= 0)]
                                  if names else None, diagonal)
     warnings += _doubt_warnings(regions)
     vertex_doubt = np.zeros(len(X))
@@ -180,7 +182,7 @@ class _SkinningSpace:
 
     def __init__(self, P, F, opts):
         n = len(P)
-        self.P, self.F, self.n = P, F, n
+        self.F, self.n = F, n
         L = igl.cotmatrix(P, F).tocoo()
         off = L.row != L.col
         i, j = L.row[off], L.col[off]
@@ -265,15 +267,15 @@ def _rotation_groups(P, count):
     return group.ravel()
 
 
-def _fit(space, target, landmarks, opts, diagonal, report):
+def _fit(space, target, landmarks, places, opts, diagonal, report):
     """The non-rigid ICP proper, in the skinning subspace: for each stiffness, alternate
     correspondences with the local (rotations) and global (handles) ARAP steps."""
     M, n = space.M, space.n
     Vt = target.V
-    geodesic = len(landmarks) >= 3 and opts.geodesic_weight > 0 and opts.geodesic_steps > 0
+    geodesic = places is not None and opts.geodesic_weight > 0 and opts.geodesic_steps > 0
     if geodesic:
         # Position and geodesic place in one search space, each in units of its mesh's size.
-        Gs = _geodesic_descriptors(space.P, space.F, landmarks[:, 0])
+        Gs = places
         Gt = _geodesic_descriptors(Vt, target.F, landmarks[:, 1])
         size = np.sqrt(surface_area(Vt, target.F))
     samples = np.arange(0, n, max(1, n // opts.samples))
@@ -394,7 +396,7 @@ class RegionCheck:
         return max(self.residual / DOUBT_RESIDUAL, self.stretch / DOUBT_STRETCH, self.distance / DOUBT_DISTANCE)
 
 
-def _fit_checks(P, X, F, target, face, closest, pairs, names, diagonal):
+def _fit_checks(P, X, F, target, face, closest, pairs, places, names, diagonal):
     """Per region and per vertex, what says a fit failed: measured before the final projection.
 
     Returns ``(regions, doubt)``: a RegionCheck per landmark (none without 3 landmarks)
@@ -407,9 +409,9 @@ def _fit_checks(P, X, F, target, face, closest, pairs, names, diagonal):
     vertex_stretch = np.zeros(len(X))
     np.maximum.at(vertex_stretch, F.ravel(), np.repeat(stretch, 3))
     doubt = np.maximum(vertex_stretch / DOUBT_STRETCH, distance / DOUBT_DISTANCE)
-    if len(pairs) < 3:
+    if places is None:
         return [], doubt
-    region = np.argmin(_geodesic_descriptors(P, F, pairs[:, 0]), axis=1)
+    region = np.argmin(places, axis=1)
     face_region = region[F[:, 0]]
     residual = np.linalg.norm(X[pairs[:, 0]] - target.V[pairs[:, 1]], axis=1) / diagonal
     checks = []
@@ -421,9 +423,7 @@ def _fit_checks(P, X, F, target, face, closest, pairs, names, diagonal):
         checks.append(RegionCheck(k, name, int(mine.sum()), float(residual[k]),
                                   float(stretch[faces].mean()) if faces.any() else 0.0,
                                   float(distance[mine].mean()), float((facing[faces] < 0).mean()) if faces.any() else 0.0))
-    for check in checks:
-        doubt[region == check.landmark] = np.maximum(doubt[region == check.landmark], check.residual / DOUBT_RESIDUAL)
-    return checks, doubt
+    return checks, np.maximum(doubt, residual[region] / DOUBT_RESIDUAL)
 
 
 def _ratio(a, b):
@@ -457,7 +457,7 @@ def _geodesic_descriptors(V, F, marks):
     distance's error count relative to the distance, so the landmarks near a vertex
     place it. Unreachable landmarks (another piece of the mesh) count as far.
     """
-    edges = np.unique(np.sort(F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), axis=0)
+    edges = _undirected_edges(F, len(V))[0]
     edges = edges[edges[:, 0] != edges[:, 1]]  # index-degenerate faces (igl.edges misreads them)
     length = np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1)
     length = np.maximum(length, 1e-12 * length.max(initial=1.0))  # welded copies stay joined
@@ -512,9 +512,7 @@ class _Target:
         self.vertex_normals = np.nan_to_num(igl.per_vertex_normals(V, F))
         self.area = _area_shares(V, F)
         # Each undirected edge with the number of faces on it: 1 on a hole's rim, 3 or more where non-manifold.
-        halves = np.sort(F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-        key = halves[:, 0] * len(V) + halves[:, 1]
-        _, first, count = np.unique(key, return_index=True, return_counts=True)
+        _, first, count = _undirected_edges(F, len(V))
         self.boundary_edges = int((count == 1).sum())
         self.non_manifold_edges = int((count > 2).sum())
         # nothing is pulled onto the rim of a hole: faces with a boundary edge get no correspondences
@@ -575,10 +573,17 @@ def _similarity(Vs, Fs, target, pairs, diagonal):
 
 def _hole_share(V, F, area):
     """At most how much of the surface its holes could hide: a disc with all their rims' length."""
-    halves = np.sort(F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    edges, count = np.unique(halves, axis=0, return_counts=True)
+    edges, _, count = _undirected_edges(F, len(V))
     rim = np.linalg.norm(V[edges[count == 1, 0]] - V[edges[count == 1, 1]], axis=1).sum()
     return rim ** 2 / (4 * np.pi * area) if area > 0 else np.inf
+
+
+def _undirected_edges(F, n):
+    """Each undirected edge once, (E, 2) sorted; the first of its half-edges (face = that // 3);
+    and how many faces share it (1 on a hole's rim, 3 or more where non-manifold)."""
+    halves = np.sort(F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    _, first, count = np.unique(halves[:, 0] * n + halves[:, 1], return_index=True, return_counts=True)
+    return halves[first], first, count
 
 
 def _principal_axes(P):
