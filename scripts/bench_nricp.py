@@ -24,7 +24,8 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
 from core.nricp import register_nricp  # noqa: E402
-from registration_cases import farthest_points, ground_truth_rmse, registration_case, remeshed  # noqa: E402
+from registration_cases import (farthest_points, ground_truth_rmse, landmarks_at_truth,  # noqa: E402
+                                registration_case, remeshed)
 
 FOLDER = ROOT.parent / "shared" / "data" / "cheburashka"
 POSES = ["poses-1_cheburashka-1", "poses-2_cheburashka-01", "poses-2_cheburashka-05", "poses-2_cheburashka-09"]
@@ -80,9 +81,7 @@ def generated_case(build, seed, pose):
 
     (V0, V1), F, _ = figure_poses(build, "plain", seed, ({}, pose), resolution=64)
     Vt, Ft = remeshed(V1, F)
-    source = farthest_points(V0, LANDMARKS)
-    target = np.array([np.argmin(np.linalg.norm(Vt - V1[i], axis=1)) for i in source])
-    return V0, F, Vt, Ft, list(zip(source, target)), V1
+    return V0, F, Vt, Ft, landmarks_at_truth(V0, Vt, V1, LANDMARKS), V1
 
 
 def main():

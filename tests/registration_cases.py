@@ -26,9 +26,14 @@ def registration_case(folder, pose, landmark_count=12, rest="cheburashka_rest"):
     Vg, _ = igl.read_triangle_mesh(str(folder / f"{pose}.obj"))
     Fs = Fs.astype(np.int64)
     Vt, Ft = remeshed(Vg, Fs)
-    source = farthest_points(Vs, landmark_count)
-    target = np.array([np.argmin(np.linalg.norm(Vt - Vg[i], axis=1)) for i in source])
-    return Vs, Fs, Vt, Ft, list(zip(source, target)), Vg
+    return Vs, Fs, Vt, Ft, landmarks_at_truth(Vs, Vt, Vg, landmark_count), Vg
+
+
+def landmarks_at_truth(Vs, Vt, truth, count):
+    """``count`` farthest-point source vertices, each paired with the target vertex nearest its true place."""
+    source = farthest_points(Vs, count)
+    target = np.array([np.argmin(np.linalg.norm(Vt - truth[i], axis=1)) for i in source])
+    return list(zip(source, target))
 
 
 def ground_truth_rmse(V, truth, rest):
