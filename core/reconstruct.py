@@ -23,7 +23,7 @@ import os
 import tempfile
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -146,8 +146,15 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
     if cameras is not None:
         if len(cameras) != len(paths):
             raise EStopError(f"{len(cameras)} cameras for {len(paths)} photos: give one camera per photo.")
+        sized = next((c for c in cameras if (c.get("width"), c.get("height")) not in
+                      ((None, None), (photos.width, photos.height))), None)
+        if sized is not None:  # a camera's focal length and centre are in its own photo's pixels
+            raise EStopError(f"The cameras are for {sized['width']}x{sized['height']} photos and these photos are "
+                             f"{photos.width}x{photos.height}: use photos of the size the cameras were made for.")
         cams = [dict(c, path=p, width=photos.width, height=photos.height) for c, p in zip(cameras, paths)]
         check = triangulate_given_cameras(cams, options, steps)
+        if options.mode == "TURNTABLE":
+            check = replace(check, **BOOTH_CAMERAS)
         reprojection = check.reprojection_error
         if check.verdict:
             warnings.append(check.verdict)
@@ -369,6 +376,11 @@ class CalibrationCheck:
     points: int                # of those, triangulated onto the given cameras
     reprojection_error: float  # px, mean over the points (inf without any)
 
+    # what the cameras come from, as the messages name it, and what to check and do when they do not fit
+    origin: str = "the calibration"
+    check: str = "that the calibration file belongs to these photos, in this order"
+    instead: str = "use Free capture"
+
     MIN_MATCHES = 100  # fewer, and the photos say too little to judge the calibration by
 
     @property
@@ -377,12 +389,19 @@ class CalibrationCheck:
         if self.points >= 10 and self.reprojection_error <= 2.0:
             return None
         if self.matches < self.MIN_MATCHES:
-            return (f"The photos have too little texture to check the calibration against them (only {self.matches} "
+            return (f"The photos have too little texture to check {self.origin} against them (only {self.matches} "
                     "feature matches between neighbouring photos): it is used as given. If the mesh comes out "
-                    "wrong, check that the calibration file belongs to these photos, in this order.")
-        return (f"The calibration does not fit the photos ({self.points} points triangulated from {self.matches} "
-                f"feature matches, mean reprojection error {self.reprojection_error:.1f} px): check that the "
-                "calibration file belongs to these photos, in this order, or use Free capture.")
+                    f"wrong, check {self.check}.")
+        return (f"{self.origin[0].upper()}{self.origin[1:]} does not fit the photos ({self.points} points triangulated "
+                f"from {self.matches} feature matches, mean reprojection error {self.reprojection_error:.1f} px): "
+                f"check {self.check}, or {self.instead}.")
+
+
+# Given cameras in Turntable mode are another key pose's, reused for photos from its booth.
+BOOTH_CAMERAS = dict(origin="the booth's cameras",
+                     check="that these photos were taken in the booth of the key pose whose cameras they reuse, the "
+                           "same way and in the same order",
+                     instead="clear 'Same Booth As' to solve this pose's own cameras")
 
 
 def triangulate_given_cameras(cams, options, steps):

@@ -146,3 +146,31 @@ def turntable_cameras(masks, photos_per_turn, focal_px=None, progress=None):
         elevations.append(float(found.x[0]))
     check(1.0)
     return TurntableFit(cameras, score(cameras, range(count)), elevations, float(focal), direction)
+
+
+def same_booth_cameras(booth_cameras, booth_paths, paths, booth_name="the booth's key pose"):
+    """Cameras for ``paths`` from an earlier capture in the same booth: the k-th photo gets the
+    camera of the booth's k-th photo (``booth_paths``, in photo order; ``booth_cameras`` are dicts
+    with the ``path`` of their photo). A booth's cameras stand still and its turntable turns by the
+    same steps for every key pose, so one calibration serves them all, and the key poses come out
+    in one frame: their place, size and heading agree, as a shot over fixed film frames needs.
+
+    Returns ``(cameras, used_paths)``: the photos whose booth photo has a camera, each with it.
+    """
+    import os
+
+    if len(paths) != len(booth_paths):
+        raise EStopError(f"This key pose has {len(paths)} photos and {booth_name}, whose booth cameras it reuses, "
+                         f"{len(booth_paths)}: photos of one booth come in the same number and order. Take the "
+                         "photos again the same way, or clear 'Same Booth As' to solve this pose's own cameras.")
+    by_path = {os.path.normcase(os.path.normpath(c["path"])): c for c in booth_cameras}
+    cameras, used = [], []
+    for booth_path, path in zip(booth_paths, paths):
+        camera = by_path.get(os.path.normcase(os.path.normpath(booth_path)))
+        if camera is not None:
+            cameras.append(dict(camera, path=path))
+            used.append(path)
+    if len(cameras) < 3:
+        raise EStopError(f"{booth_name} has cameras for {len(cameras)} of its photos: reconstruct it first "
+                         "(Turntable mode), then this pose can reuse its booth cameras.")
+    return cameras, used

@@ -54,6 +54,11 @@ class EStopKeyPose(bpy.types.PropertyGroup):
     calibration_file: bpy.props.StringProperty(
         name="Calibration", subtype='FILE_PATH',
         description="Calibrated: a Middlebury-style *_par.txt (name, K, R, t per photo)")
+    booth_pose: bpy.props.StringProperty(
+        name="Same Booth As",
+        description="Turntable: reuse the cameras of this key pose's reconstruction (photos taken in the same booth, "
+                    "the same way). The key poses then share one frame, as a shot needs, and no cameras are solved "
+                    "again; empty: solve this pose's own cameras")
 
 
 class EStopSceneState(bpy.types.PropertyGroup):

@@ -10,8 +10,9 @@ from ..core.camera import read_middlebury_cameras
 from ..core.errors import EStopError
 from ..core.photos import check_photos, photo_files, read_photo
 from ..core.reconstruct import ReconstructionOptions, reconstruct, silhouette
+from ..core.turntable import same_booth_cameras
 from ..estopmotion_addon import mesh_bridge
-from ..estopmotion_addon.photo_cameras import add_photo_cameras
+from ..estopmotion_addon.photo_cameras import add_photo_cameras, photo_cameras_of
 from ..estopmotion_addon.preferences import colmap_binary
 from .base import EStopOperator
 from .job_operator import JobOperator
@@ -49,6 +50,8 @@ class ESTOPMOTION_OT_import_photos(EStopOperator, bpy.types.Operator):
         items=[('FREE', "Free", ""), ('TURNTABLE', "Turntable", ""), ('CALIBRATED', "Calibrated", "")])
     photos_per_turn: bpy.props.IntProperty(name="Photos per Turn", min=0)
     calibration_file: bpy.props.StringProperty(name="Calibration", subtype='FILE_PATH')
+    booth_pose: bpy.props.StringProperty(name="Same Booth As",
+                                         description="Turntable: reuse this key pose's cameras (the same booth)")
 
     def invoke(self, context, event):
         context.window_manager.fileselect_add(self)
@@ -71,6 +74,7 @@ class ESTOPMOTION_OT_import_photos(EStopOperator, bpy.types.Operator):
         pose.photo_folder, pose.photo_count = folder, len(photos.paths)
         pose.capture_mode, pose.photos_per_turn = self.capture_mode, self.photos_per_turn
         pose.calibration_file = self.calibration_file
+        pose.booth_pose = self.booth_pose if self.capture_mode == 'TURNTABLE' else ""
         state.key_pose_index = list(state.key_poses).index(pose)
         exif = f", EXIF focal length {photos.focal_px:.0f} px" if photos.focal_px else ""
         self.report({'INFO'}, f"Key pose '{pose.name}': {len(photos.paths)} photos, "
@@ -134,6 +138,8 @@ class ESTOPMOTION_OT_reconstruct(JobOperator, bpy.types.Operator):
         cameras = None
         if pose.capture_mode == 'CALIBRATED':
             cameras = calibrated_cameras(bpy.path.abspath(pose.calibration_file), paths)
+        elif pose.capture_mode == 'TURNTABLE' and pose.booth_pose:
+            cameras, paths = booth_cameras(state, pose, paths)
         options = ReconstructionOptions(mode=pose.capture_mode, photos_per_turn=pose.photos_per_turn,
                                         silhouette_threshold=state.silhouette_threshold, stereo=state.stereo,
                                         colmap_binary=colmap_binary(context))
@@ -147,6 +153,20 @@ class ESTOPMOTION_OT_reconstruct(JobOperator, bpy.types.Operator):
             return {'FINISHED'}
 
         return work, finish
+
+
+def booth_cameras(state, pose, paths):
+    """The cameras of the key pose ``pose.booth_pose`` for ``pose``'s photos (same booth, same steps)."""
+    booth = state.key_poses.get(pose.booth_pose)
+    if booth is None or booth.name == pose.name:
+        raise EStopError(f"'Same Booth As' of key pose '{pose.name}' names "
+                         f"{'itself' if booth is not None else f'no key pose ({pose.booth_pose})'}: pick the key pose "
+                         "shot in the same booth that is already reconstructed, or clear it.")
+    if bpy.data.collections.get(pose_cameras_collection(booth.name)) is None:
+        raise EStopError(f"Key pose '{booth.name}' has no cameras yet: reconstruct it first, then '{pose.name}' "
+                         "reuses its booth cameras.")
+    return same_booth_cameras(photo_cameras_of(pose_cameras_collection(booth.name)), pose_photos(booth), paths,
+                              f"key pose '{booth.name}'")
 
 
 def pose_cameras_collection(pose_name):

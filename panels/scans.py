@@ -27,6 +27,7 @@ class ESTOPMOTION_PT_scans(EStopPanel, bpy.types.Panel):
             col.prop(pose, "capture_mode")
             if pose.capture_mode == 'TURNTABLE':
                 col.prop(pose, "photos_per_turn")
+                col.prop_search(pose, "booth_pose", state, "key_poses")
             elif pose.capture_mode == 'CALIBRATED':
                 col.prop(pose, "calibration_file")
         row = layout.row(align=True)

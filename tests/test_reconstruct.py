@@ -149,6 +149,12 @@ def test_the_calibration_check_tells_too_little_texture_from_a_calibration_that_
         plain.append(dict(camera, path=str(path)))
     untextured = check(plain)
     assert untextured.matches < untextured.MIN_MATCHES and "too little texture" in untextured.verdict
+    # another key pose's booth cameras (Turntable, 'Same Booth As'): the message names them, not a file
+    from dataclasses import replace
+
+    from core.reconstruct import BOOTH_CAMERAS
+    assert "check the booth's cameras" in replace(untextured, **BOOTH_CAMERAS).verdict
+    assert "clear 'Same Booth As'" in replace(wrong, **BOOTH_CAMERAS).verdict
     print(f"fits {fits}; shuffled {wrong}; plain {untextured}")
 
 
@@ -199,3 +205,20 @@ def test_sfm_cameras_of_a_turntable_land_in_the_frame_of_its_steps():
     placed = turntable_frame(solved, [c["path"] for c in solved])
     steps = ring_of_cameras(8, 20.0, 1.0, 0.0, 0.0, 1, 800.0, 640, 480)
     assert np.abs(np.array([_centre(c) for c in placed]) - np.array([_centre(c) for c in steps])).max() < 1e-9
+
+
+def test_a_later_key_pose_reuses_the_booth_cameras_photo_by_photo():
+    from core.turntable import ring_of_cameras, same_booth_cameras
+
+    booth = [dict(c, path=f"/shoot/pose_a/IMG_{i:02d}.jpg") for i, c in
+             enumerate(ring_of_cameras(12, 20.0, 1.0, 0.0, 0.0, 1, 800.0, 640, 480))]
+    del booth[5]  # a photo of the first pose that got no camera
+    booth_paths = [f"/shoot/pose_a/IMG_{i:02d}.jpg" for i in range(12)]
+    paths = [f"/shoot/pose_b/IMG_{i + 40:02d}.jpg" for i in range(12)]
+    cameras, used = same_booth_cameras(booth[::-1], booth_paths, paths)  # in any order
+    assert used == paths[:5] + paths[6:] and [c["path"] for c in cameras] == used
+    assert all(np.array_equal(c["R"], b["R"]) and np.array_equal(c["t"], b["t"]) for c, b in zip(cameras, booth))
+    with pytest.raises(EStopError, match="has 11 photos and Pose A, whose booth cameras it reuses, 12"):
+        same_booth_cameras(booth, booth_paths, paths[:11], "Pose A")
+    with pytest.raises(EStopError, match="reconstruct it first"):
+        same_booth_cameras(booth[:2], booth_paths, paths)

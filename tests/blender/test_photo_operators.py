@@ -45,6 +45,23 @@ def test_bad_photo_folders_say_what_is_wrong_and_add_nothing(tmp_path):
     assert key_pose_names() == ["Pose A"] and bpy.context.scene.estopmotion.key_poses[0].photo_count == 3
 
 
+def test_a_pose_from_the_same_booth_needs_that_pose_reconstructed_first(tmp_path):
+    for pose in ("a", "b"):
+        (tmp_path / pose).mkdir()
+        for i in range(3):
+            write_png(tmp_path / pose / f"{i}.png", np.zeros((30, 40, 3)))
+    bpy.ops.estopmotion.import_photos(directory=str(tmp_path / "a"), name="Pose A", capture_mode='TURNTABLE')
+    bpy.ops.estopmotion.import_photos(directory=str(tmp_path / "b"), name="Pose B", capture_mode='TURNTABLE',
+                                      booth_pose="Pose A")
+    objects = len(bpy.data.objects)
+    with pytest.raises(RuntimeError, match="Key pose 'Pose A' has no cameras yet: reconstruct it first"):
+        bpy.ops.estopmotion.reconstruct(key_pose="Pose B")
+    bpy.context.scene.estopmotion.key_poses["Pose B"].booth_pose = "Pose B"
+    with pytest.raises(RuntimeError, match="names itself"):
+        bpy.ops.estopmotion.reconstruct(key_pose="Pose B")
+    assert len(bpy.data.objects) == objects and "EStop Cameras Pose B" not in bpy.data.collections
+
+
 def test_photos_to_a_clean_coloured_key_pose(clay_photos):
     V, F, cameras, folder, calibration = clay_photos
     state = bpy.context.scene.estopmotion
