@@ -41,17 +41,20 @@ def booth_cameras(V, width, height, rings=((15.0, 18), (40.0, 18))):
 
 
 def booth_photos(V, F, colours, width=640, height=480, rings=((15.0, 18), (40.0, 18)), backdrop="white",
-                 samples=16, drift=0.1, seed=0):
+                 samples=16, drift=0.1, seed=0, prefilter="ACCURATE"):
     """Renders (or takes from the cache) the booth photos of ``(V, F)`` painted with linear RGB
-    ``colours``; ``drift``: the spread of the exposure (stops) and of the white balance."""
+    ``colours``; ``drift``: the spread of the exposure (stops) and of the white balance.
+    ``prefilter``: the denoiser's for its albedo and normal passes; 'FAST' takes them as they are,
+    which on matte clay they nearly are, in a third of the time."""
     cameras = booth_cameras(V, width, height, rings)
-    key = hashlib.sha1(json.dumps([SCENE_VERSION, width, height, rings, backdrop, samples, drift, seed]).encode())
+    key = hashlib.sha1(json.dumps([SCENE_VERSION, width, height, rings, backdrop, samples, drift, seed,
+                                   prefilter]).encode())
     for array in (V, F, colours, *(np.hstack([c["K"].ravel(), c["R"].ravel(), c["t"]]) for c in cameras)):
         key.update(np.ascontiguousarray(array).tobytes())
     folder = CACHE / key.hexdigest()[:16]
     paths = [str(folder / f"photo{i:03d}.png") for i in range(len(cameras))]
     if not (folder / "done").exists():
-        _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, drift, seed)
+        _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, drift, seed, prefilter)
         (folder / "done").write_text("\n".join(os.path.basename(p) for p in paths))
     return [dict(c, path=p, mask_path=p.replace("photo", "mask")) for c, p in zip(cameras, paths)]
 
@@ -100,7 +103,7 @@ def _disc(radius, depth=0.04, segments=128):
     return V, F
 
 
-def _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, drift, seed):
+def _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, drift, seed, prefilter):
     folder.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)
     scene = bpy.data.scenes.new("EStop booth")
@@ -122,6 +125,7 @@ def _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, dri
     scene.cycles.device = 'CPU'
     scene.cycles.samples = samples
     scene.cycles.use_denoising = True
+    scene.cycles.denoising_prefilter = prefilter
     scene.cycles.max_bounces = 3
     scene.render.use_persistent_data = True  # the scene's BVH is built once for all the photos
     scene.view_settings.view_transform = 'Standard'

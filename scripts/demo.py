@@ -86,6 +86,7 @@ def film_frames(folder, poses, F, colours, width, height, samples):
     scene = bpy.data.scenes.new("EStop film set")
     scene.render.engine, scene.cycles.device = 'CYCLES', 'CPU'
     scene.cycles.samples, scene.cycles.use_denoising, scene.cycles.max_bounces = samples, True, 3
+    scene.cycles.denoising_prefilter = 'FAST'  # as the booth photos
     scene.view_settings.view_transform = 'Standard'
     scene.render.image_settings.file_format = 'PNG'
     scene.world = bpy.data.worlds.new("Set")
@@ -154,6 +155,42 @@ def to_scan_frame(points, similarity):
     return (points - t) @ R.T / s
 
 
+def read_rgb(path):
+    """An image's RGB, rows top-down (as pixel coordinates count them)."""
+    image = bpy.data.images.load(str(path))
+    width, height = image.size
+    pixels = np.empty(width * height * 4, dtype=np.float32)
+    image.pixels.foreach_get(pixels)
+    bpy.data.images.remove(image)
+    return pixels.reshape(height, width, 4)[::-1, :, :3]
+
+
+def key_poses_on_their_frames(scene, base, frames, clean_plate):
+    """Per key pose, the share of the shot's vertices at that pose that the scene camera (aligned to
+    the first frame only) puts on the figure in the pose's own original frame: 1 when every key pose
+    sits where the film camera shot it, lower when a pose's scan came out in another frame."""
+    from scipy.ndimage import binary_dilation
+
+    from core.camera import BlenderCamera, cv_camera, project
+    from estopmotion.estopmotion_addon.mesh_bridge import shape_key_array
+
+    plate = read_rgb(clean_plate)
+    height, width = plate.shape[:2]
+    camera = scene.camera
+    K, R, t = cv_camera(BlenderCamera(np.array(camera.matrix_world), camera.data.lens, camera.data.sensor_width,
+                                      camera.data.shift_x, camera.data.shift_y, width, height))
+    world = np.array(base.matrix_world)
+    shares = []
+    for k, frame in enumerate(frames):
+        # the figure and its shadow, and 2 px of slack for the clicks the camera was aligned from
+        figure = binary_dilation(np.abs(read_rgb(frame) - plate).sum(axis=-1) > 0.1, iterations=2)
+        X = shape_key_array(base, "Basis" if k == 0 else f"EStop {k:.3f}") @ world[:3, :3].T + world[:3, 3]
+        cols, rows = np.floor(project(K, R, t, X)).astype(int).T
+        seen = (cols >= 0) & (cols < width) & (rows >= 0) & (rows < height)
+        shares.append(float(figure[rows[seen], cols[seen]].sum() / len(X)))
+    return shares
+
+
 def contact_sheet(top, bottom, columns, out_path):
     """The original key frames in the top row, the composited shot below, ``columns`` per row."""
     tiles = []
@@ -211,7 +248,8 @@ def main():
     def photograph():
         cameras = []
         for name, V in zip(names, poses):
-            shot = booth_photos(V, F_true, colours, width, height, rings, samples=settings["samples"])
+            # the denoiser's fast prefilter: a third of the time on matte clay (most of a photo's time was denoising)
+            shot = booth_photos(V, F_true, colours, width, height, rings, samples=settings["samples"], prefilter='FAST')
             folder = out / "photos" / name.replace(" ", "_")
             shutil.rmtree(folder, ignore_errors=True)
             folder.mkdir(parents=True)
@@ -230,8 +268,9 @@ def main():
     scans, similarities = [], []
     for name, cameras, V_true in zip(names, true_cameras, poses):
         def reconstruct_pose(name=name, cameras=cameras, V_true=V_true):
+            # the later poses were shot in the first one's booth: its cameras serve them, in its frame
             operator(bpy.ops.estopmotion.import_photos, directory=os.path.dirname(cameras[0]["path"]), name=name,
-                     capture_mode='TURNTABLE', photos_per_turn=per_ring)
+                     capture_mode='TURNTABLE', photos_per_turn=per_ring, booth_pose="" if name == names[0] else names[0])
             operator(bpy.ops.estopmotion.reconstruct, key_pose=name)
             obj = state.key_poses[name].object
             for other in scene.objects:
@@ -243,7 +282,8 @@ def main():
             scans.append(obj)
             similarities.append(similarity)
             return {"chamfer_pct": round(chamfer, 3), "f_score": round(f_score, 3), "faces": len(F)}
-        steps.run(f"2. reconstruct {name} (Turntable{', stereo' if settings['stereo'] else ''}) and clean",
+        booth = "" if name == names[0] else f", {names[0]}'s booth cameras"
+        steps.run(f"2. reconstruct {name} (Turntable{booth}{', stereo' if settings['stereo'] else ''}) and clean",
                   reconstruct_pose)
 
     landmarks = farthest_points(poses[0], 16, start=np.argmax(poses[0][:, 2]))  # from the top of the head
@@ -321,13 +361,16 @@ def main():
         operator(bpy.ops.estopmotion.setup_compositing, plate=str(frames[0]), inbetweens='CLEAN',
                  clean_plate=str(clean_plate), shadow_catcher=True)
         return {"reprojection_px": round(state.last_alignment_rms, 2), "points": len(clicked),
-                "warning": state.last_alignment_warning or None}
+                "warning": state.last_alignment_warning or None,
+                "key_poses_on_their_frames_pct": [round(100 * share, 1) for share in
+                                                  key_poses_on_their_frames(scene, base, frames, clean_plate)]}
 
     steps.run("4. align the camera to the first original frame (10 clicks) and composite", align_and_composite)
 
     def render_shot():
         scene.render.engine, scene.cycles.device = 'CYCLES', 'CPU'
         scene.cycles.samples, scene.cycles.use_denoising = settings["samples"], True
+        scene.cycles.denoising_prefilter = 'FAST'
         scene.render.image_settings.file_format = 'PNG'
         shot = out / "shot"
         shutil.rmtree(shot, ignore_errors=True)

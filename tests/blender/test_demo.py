@@ -25,7 +25,9 @@ def test_the_quick_demo_makes_a_composited_shot_from_booth_photos(tmp_path):
     # the registered coarse scans' in-betweens: measured 0.04-0.76 % area, 0.73-2.3 % volume over four runs
     assert shot["area_pct"] < 3.0 and shot["volume_pct"] < 6.0, shot
     aligned = next(v for k, v in summary.items() if k.startswith("4."))
-    assert aligned["reprojection_px"] < 3.0 and aligned["warning"] is None, aligned  # measured 1.8 px
+    assert aligned["reprojection_px"] < 3.0 and aligned["warning"] is None, aligned  # measured 1.5-2.2 px
+    # every key pose of the shot sits on the figure of its own original frame (measured 99.7-99.8 %)
+    assert min(aligned["key_poses_on_their_frames_pct"]) > 98.0, aligned
 
     first, last = shot["frames"]
     frames = sorted((tmp_path / "shot").glob("*.png"))
@@ -34,6 +36,12 @@ def test_the_quick_demo_makes_a_composited_shot_from_booth_photos(tmp_path):
     base = bpy.data.objects["Pose A scan"]
     names = [b.name for b in base.data.shape_keys.key_blocks]
     assert names[0] == "Basis" and {"EStop 1.000", "EStop 2.000"} <= set(names) and len(names) == 7
+    # the later key poses were shot in the first one's booth and reuse its cameras, photo by photo
+    cameras = {pose: {o.name.split(" ")[-1]: np.array(o.matrix_world)
+                      for o in bpy.data.collections[f"EStop Cameras Pose {pose}"].objects} for pose in "ABC"}
+    assert len(cameras["A"]) == 12 and all(
+        cameras[pose].keys() == cameras["A"].keys() and
+        all(np.allclose(cameras[pose][photo], cameras["A"][photo], atol=1e-5) for photo in cameras["A"]) for pose in "BC")
 
     def pixels(path):
         image = bpy.data.images.load(str(path))
