@@ -33,7 +33,8 @@ def cheburashka():
 
 def pytest_configure(config):
     config.addinivalue_line("markers", "one_line: pure numpy/pycolmap work whose result does not depend on the "
-                                       "Blender line: run on the Blender 5.2 line (Python 3.13) only")
+                                       "Blender line (Blender may render its photos): run on the Blender 5.2 line "
+                                       "(Python 3.13) only")
 
 
 def pytest_collection_modifyitems(config, items):

@@ -1,8 +1,13 @@
-"""Photos to key-pose meshes, against the ground truth of the clay figure rendered by Blender."""
+"""Photos to key-pose meshes, against the ground truth of the clay figure rendered by Blender.
+
+Blender only renders the photos: what these measure is core's reconstruction, the same on both
+Blender lines, so they run on the 5.2 line (the operators' path runs on both, in
+test_photo_operators and test_demo)."""
 
 import bpy  # noqa: F401  (before pycolmap, as Blender has it)
 import igl
 import numpy as np
+import pytest
 
 from core.meshcheck import bounding_box_diagonal
 from core.metrics import compare_surfaces
@@ -13,6 +18,7 @@ def camera_centres(cameras):
     return np.array([-c["R"].T @ c["t"] for c in cameras])
 
 
+@pytest.mark.one_line
 def test_stereo_recovers_the_hollows_the_visual_hull_misses(clay_photos):
     V, F, cameras, _, _ = clay_photos
     diagonal = bounding_box_diagonal(V)
@@ -34,6 +40,7 @@ def test_stereo_recovers_the_hollows_the_visual_hull_misses(clay_photos):
     assert result.vertex_colors.shape == result.vertices.shape
 
 
+@pytest.mark.one_line
 def test_free_capture_solves_cameras_from_the_photos(clay_photos):
     V, F, cameras, _, _ = clay_photos
     diagonal = bounding_box_diagonal(V)
@@ -56,6 +63,7 @@ def srgb(linear):
     return np.where(linear <= 0.0031308, 12.92 * linear, 1.055 * np.maximum(linear, 0) ** (1 / 2.4) - 0.055)
 
 
+@pytest.mark.one_line
 def test_a_baked_texture_keeps_the_paint_that_vertex_colours_blur(clay_photos):
     from scipy.ndimage import map_coordinates
 
@@ -90,6 +98,7 @@ def test_a_baked_texture_keeps_the_paint_that_vertex_colours_blur(clay_photos):
     assert texture_error < 0.6 * vertex_error and texture_error < 0.03
 
 
+@pytest.mark.one_line
 def test_stereo_on_plain_clay_in_a_booth_is_never_worse_than_the_hull():
     """A figure of one clay colour on a turntable in a white booth (Cycles): its shading alone
     matches at many depths, which the plane sweep once took for hollows (stereo 0.87 % against the
@@ -110,6 +119,7 @@ def test_stereo_on_plain_clay_in_a_booth_is_never_worse_than_the_hull():
     assert stereo <= 1.02 * hull and stereo_f >= hull_f - 0.01
 
 
+@pytest.mark.one_line
 def test_turntable_cameras_of_plain_clay_come_from_the_steps_and_the_silhouettes():
     """The booth's plain figure (the photos of the test above): SIFT finds too little on it, so
     Turntable mode fits rings of equal steps to the silhouettes; the hull from those cameras is
