@@ -50,6 +50,24 @@ class ESTOPMOTION_OT_remove_key_pose(EStopOperator, bpy.types.Operator):
         remove_active_item(context.scene.estopmotion, "key_poses", "key_pose_index", "key pose")
 
 
+def own_frame_warnings(poses):
+    """Key poses reconstructed in Turntable mode with cameras of their own: each solve puts its scan
+    in a frame of its own (its fitted cameras, its figure re-centred), so the poses can differ a
+    little in place, size and heading, and the in-betweens then slide the figure."""
+    def booth_of(pose, seen=()):
+        other = next((p for p in poses if p.name == pose.booth_pose), None)
+        return pose.name if other is None or other.name in seen else booth_of(other, (*seen, pose.name))
+
+    first = poses[0]
+    if not (first.photo_folder and first.capture_mode == 'TURNTABLE'):
+        return []
+    return [f"{pose.name} was reconstructed with cameras of its own, so its scan may sit a little off "
+            f"{first.name}'s and the in-betweens slide the figure: if it was shot in the same booth, set its "
+            f"'Same Booth As' to {first.name} and reconstruct it again."
+            for pose in poses[1:] if pose.photo_folder and pose.capture_mode == 'TURNTABLE'
+            and booth_of(pose) != booth_of(first)]
+
+
 class ESTOPMOTION_OT_register_chain(StepTiming, JobOperator, bpy.types.Operator):
     """Register the first key pose onto each of the others, then make the in-betweens of the whole shot on the first"""
 
@@ -82,7 +100,7 @@ class ESTOPMOTION_OT_register_chain(StepTiming, JobOperator, bpy.types.Operator)
         frame_start = self.frame_start if self.keyframe else None
         frame_step = self.frame_step
 
-        warnings = []  # the registrations' doubts, reported when the shot is written
+        warnings = own_frame_warnings(poses)  # and the registrations' doubts, reported when the shot is written
 
         def work(progress):
             keys = [Vs]

@@ -49,3 +49,19 @@ def test_shot_file_to_blend_with_registered_key_poses_and_inbetweens(tmp_path):
     diagonal = np.linalg.norm(np.ptp(rest, axis=0))
     error = np.sqrt(((co.reshape(-1, 3) - curled_more) ** 2).sum(axis=1).mean()) / diagonal
     assert error < 0.01  # the registered scan: vertex i lands near the true point i
+
+
+def test_make_shot_says_when_turntable_poses_were_not_solved_in_one_booth_frame(capsys):
+    from scene_helpers import mesh_object
+
+    rest, curled, F = tentacle_character(90.0, rings=20, segments=8)
+    bpy.ops.estopmotion.add_key_pose(object=mesh_object("Pose A", rest, F).name)
+    bpy.ops.estopmotion.add_key_pose(object=mesh_object("Pose B", curled, F).name)
+    for pose in bpy.context.scene.estopmotion.key_poses:  # as Import Photos leaves them
+        pose.photo_folder, pose.capture_mode = f"/photos/{pose.name}", 'TURNTABLE'
+    capsys.readouterr()
+    assert bpy.ops.estopmotion.register_chain(steps=1) == {'FINISHED'}
+    assert "Pose B was reconstructed with cameras of its own" in capsys.readouterr().out
+    bpy.context.scene.estopmotion.key_poses["Pose B"].booth_pose = "Pose A"
+    assert bpy.ops.estopmotion.register_chain(steps=1) == {'FINISHED'}
+    assert "cameras of its own" not in capsys.readouterr().out
