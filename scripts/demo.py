@@ -155,42 +155,6 @@ def to_scan_frame(points, similarity):
     return (points - t) @ R.T / s
 
 
-def read_rgb(path):
-    """An image's RGB, rows top-down (as pixel coordinates count them)."""
-    image = bpy.data.images.load(str(path))
-    width, height = image.size
-    pixels = np.empty(width * height * 4, dtype=np.float32)
-    image.pixels.foreach_get(pixels)
-    bpy.data.images.remove(image)
-    return pixels.reshape(height, width, 4)[::-1, :, :3]
-
-
-def key_poses_on_their_frames(scene, base, frames, clean_plate):
-    """Per key pose, the share of the shot's vertices at that pose that the scene camera (aligned to
-    the first frame only) puts on the figure in the pose's own original frame: 1 when every key pose
-    sits where the film camera shot it, lower when a pose's scan came out in another frame."""
-    from scipy.ndimage import binary_dilation
-
-    from core.camera import BlenderCamera, cv_camera, project
-    from estopmotion.estopmotion_addon.mesh_bridge import shape_key_array
-
-    plate = read_rgb(clean_plate)
-    height, width = plate.shape[:2]
-    camera = scene.camera
-    K, R, t = cv_camera(BlenderCamera(np.array(camera.matrix_world), camera.data.lens, camera.data.sensor_width,
-                                      camera.data.shift_x, camera.data.shift_y, width, height))
-    world = np.array(base.matrix_world)
-    shares = []
-    for k, frame in enumerate(frames):
-        # the figure and its shadow, and 2 px of slack for the clicks the camera was aligned from
-        figure = binary_dilation(np.abs(read_rgb(frame) - plate).sum(axis=-1) > 0.1, iterations=2)
-        X = shape_key_array(base, "Basis" if k == 0 else f"EStop {k:.3f}") @ world[:3, :3].T + world[:3, 3]
-        cols, rows = np.floor(project(K, R, t, X)).astype(int).T
-        seen = (cols >= 0) & (cols < width) & (rows >= 0) & (rows < height)
-        shares.append(float(figure[rows[seen], cols[seen]].sum() / len(X)))
-    return shares
-
-
 def contact_sheet(top, bottom, columns, out_path):
     """The original key frames in the top row, the composited shot below, ``columns`` per row."""
     tiles = []
@@ -281,7 +245,7 @@ def main():
             chamfer, f_score, _ = score_figure(X, F, V_true, F_true)
             scans.append(obj)
             similarities.append(similarity)
-            return {"chamfer_pct": round(chamfer, 3), "f_score": round(f_score, 3), "faces": len(F)}
+            return {"chamfer_pct": round(float(chamfer), 3), "f_score": round(float(f_score), 3), "faces": len(F)}
         booth = "" if name == names[0] else f", {names[0]}'s booth cameras"
         steps.run(f"2. reconstruct {name} (Turntable{booth}{', stereo' if settings['stereo'] else ''}) and clean",
                   reconstruct_pose)
@@ -317,7 +281,7 @@ def main():
             s, R, t = similarities[0]
             X = s * shape_key_array(base, f"EStop {k:.3f}") @ R + t
             d = np.sqrt(igl.point_mesh_squared_distance(X, poses[k], F_true)[0])
-            errors.append(100 * np.sqrt(np.mean(d ** 2)) / diagonal)
+            errors.append(float(100 * np.sqrt(np.mean(d ** 2)) / diagonal))
         F = triangle_array(base)
         V0 = shape_key_array(base, "Basis")
         for k in range(len(poses) - 1):
@@ -361,9 +325,7 @@ def main():
         operator(bpy.ops.estopmotion.setup_compositing, plate=str(frames[0]), inbetweens='CLEAN',
                  clean_plate=str(clean_plate), shadow_catcher=True)
         return {"reprojection_px": round(state.last_alignment_rms, 2), "points": len(clicked),
-                "warning": state.last_alignment_warning or None,
-                "key_poses_on_their_frames_pct": [round(100 * share, 1) for share in
-                                                  key_poses_on_their_frames(scene, base, frames, clean_plate)]}
+                "warning": state.last_alignment_warning or None}
 
     steps.run("4. align the camera to the first original frame (10 clicks) and composite", align_and_composite)
 

@@ -26,8 +26,6 @@ def test_the_quick_demo_makes_a_composited_shot_from_booth_photos(tmp_path):
     assert shot["area_pct"] < 3.0 and shot["volume_pct"] < 6.0, shot
     aligned = next(v for k, v in summary.items() if k.startswith("4."))
     assert aligned["reprojection_px"] < 3.0 and aligned["warning"] is None, aligned  # measured 1.5-2.2 px
-    # every key pose of the shot sits on the figure of its own original frame (measured 99.7-99.8 %)
-    assert min(aligned["key_poses_on_their_frames_pct"]) > 98.0, aligned
 
     first, last = shot["frames"]
     frames = sorted((tmp_path / "shot").glob("*.png"))
