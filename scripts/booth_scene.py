@@ -15,18 +15,15 @@ each scene once for both Blender lines and a fresh clone renders it anew.
 import hashlib
 import json
 import os
-import pathlib
 
 import bpy
 import numpy as np
 from mathutils import Matrix
 
-from turntable_scene import ring_cameras
+from turntable_scene import CACHE, ring_cameras
 
 SCENE_VERSION = 3  # bump when the scene below changes what the photos look like
 BACKDROPS = {"white": 0.9, "grey": 0.2, "black": 0.0}
-CACHE = pathlib.Path(os.environ.get("ESTOP_RENDER_CACHE")
-                     or pathlib.Path(__file__).resolve().parents[1] / ".cache" / "renders")
 
 
 def booth_cameras(V, width, height, rings=((15.0, 18), (40.0, 18))):

@@ -5,7 +5,10 @@ around the figure (a turntable booth with two camera heights), flat-lit painted 
 backdrop, and the exact cameras in the reconstruction's own form (x_cam = R X + t).
 """
 
+import hashlib
 import os
+import pathlib
+import shutil
 import sys
 
 import bpy
@@ -16,6 +19,11 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 from core.turntable import ring_of_cameras  # noqa: E402
 
 BACKDROP = (0.62, 0.66, 0.70)
+SCENE_VERSION = 1  # bump when render_turntable changes what the photos look like
+# Renders of the tests, keyed by everything that goes into them: a test run renders each scene once
+# for both Blender lines, and a fresh clone renders it anew.
+CACHE = pathlib.Path(os.environ.get("ESTOP_RENDER_CACHE")
+                     or pathlib.Path(__file__).resolve().parents[1] / ".cache" / "renders")
 
 
 def ring_cameras(width, height, rings=((12.0, 18), (38.0, 18)), distance=3.4, focal_px=None, aim_height=0.2):
@@ -65,4 +73,22 @@ def render_turntable(folder, V, F, colours, cameras):
         bpy.ops.render.render(write_still=True, scene=scene.name)
         shot.append(dict(cam, path=path))
     bpy.data.scenes.remove(scene)
+    return shot
+
+
+def cached_turntable(folder, V, F, colours, cameras):
+    """``render_turntable`` through the render cache: the photos are copied into ``folder``."""
+    key = hashlib.sha1(str(SCENE_VERSION).encode())
+    for array in (V, F, colours, *(np.hstack([c["K"].ravel(), c["R"].ravel(), c["t"]]) for c in cameras)):
+        key.update(np.ascontiguousarray(array).tobytes())
+    cache = CACHE / f"turntable-{key.hexdigest()[:16]}"
+    if not (cache / "done").exists():
+        shot = render_turntable(str(cache), V, F, colours, cameras)
+        (cache / "done").write_text("\n".join(os.path.basename(c["path"]) for c in shot))
+    os.makedirs(folder, exist_ok=True)
+    shot = []
+    for i, cam in enumerate(cameras):
+        path = os.path.join(folder, f"view{i:03d}.png")
+        shutil.copyfile(cache / f"view{i:03d}.png", path)
+        shot.append(dict(cam, path=path))
     return shot

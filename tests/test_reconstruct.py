@@ -158,6 +158,7 @@ def test_the_calibration_check_tells_too_little_texture_from_a_calibration_that_
     print(f"fits {fits}; shuffled {wrong}; plain {untextured}")
 
 
+@pytest.mark.one_line
 def test_a_consensus_hull_keeps_what_one_bad_silhouette_cuts_away():
     import igl
 

@@ -29,11 +29,11 @@ def clay_photos(tmp_path_factory, extension):
     """The clay figure photographed from two rings of 18 cameras at 1024x768 (as in bench-recon), with a Middlebury-style
     calibration file: (true vertices, faces, cameras, folder, calibration path)."""
     from core.procedural import clay_character
-    from turntable_scene import render_turntable, ring_cameras
+    from turntable_scene import cached_turntable, ring_cameras
 
     folder = tmp_path_factory.mktemp("clay_photos")
     V, F, colours = clay_character()
-    cameras = render_turntable(str(folder), V, F, colours, ring_cameras(1024, 768))
+    cameras = cached_turntable(str(folder), V, F, colours, ring_cameras(1024, 768))
     calibration = folder / "clay_par.txt"
     lines = [str(len(cameras))]
     for c in cameras:
