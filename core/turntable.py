@@ -10,6 +10,7 @@ ones the hull shrinks and rays miss it. The first ring fixes the frame: the axis
 0 looks along +Y from distance 1 at the origin.
 """
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -157,8 +158,6 @@ def same_booth_cameras(booth_cameras, booth_paths, paths, booth_name="the booth'
 
     Returns ``(cameras, used_paths)``: the photos whose booth photo has a camera, each with it.
     """
-    import os
-
     if len(paths) != len(booth_paths):
         raise EStopError(f"This key pose has {len(paths)} photos and {booth_name}, whose booth cameras it reuses, "
                          f"{len(booth_paths)}: photos of one booth come in the same number and order. Take the "

@@ -12,15 +12,13 @@ each with its photo's ``path``. Renders are cached under ``.cache/renders`` of t
 each scene once for both Blender lines and a fresh clone renders it anew.
 """
 
-import hashlib
-import json
 import os
 
 import bpy
 import numpy as np
 from mathutils import Matrix
 
-from turntable_scene import CACHE, ring_cameras
+from turntable_scene import cache_folder, ring_cameras
 
 SCENE_VERSION = 3  # bump when the scene below changes what the photos look like
 BACKDROPS = {"white": 0.9, "grey": 0.2, "black": 0.0}
@@ -44,11 +42,8 @@ def booth_photos(V, F, colours, width=640, height=480, rings=((15.0, 18), (40.0,
     ``prefilter``: the denoiser's for its albedo and normal passes; 'FAST' takes them as they are,
     which on matte clay they nearly are, in a third of the time."""
     cameras = booth_cameras(V, width, height, rings)
-    key = hashlib.sha1(json.dumps([SCENE_VERSION, width, height, rings, backdrop, samples, drift, seed,
-                                   prefilter]).encode())
-    for array in (V, F, colours, *(np.hstack([c["K"].ravel(), c["R"].ravel(), c["t"]]) for c in cameras)):
-        key.update(np.ascontiguousarray(array).tobytes())
-    folder = CACHE / key.hexdigest()[:16]
+    folder = cache_folder("", [SCENE_VERSION, width, height, rings, backdrop, samples, drift, seed, prefilter],
+                          V, F, colours, cameras)
     paths = [str(folder / f"photo{i:03d}.png") for i in range(len(cameras))]
     if not (folder / "done").exists():
         _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, drift, seed, prefilter)

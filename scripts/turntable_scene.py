@@ -6,6 +6,7 @@ backdrop, and the exact cameras in the reconstruction's own form (x_cam = R X + 
 """
 
 import hashlib
+import json
 import os
 import pathlib
 import shutil
@@ -76,12 +77,17 @@ def render_turntable(folder, V, F, colours, cameras):
     return shot
 
 
-def cached_turntable(folder, V, F, colours, cameras):
-    """``render_turntable`` through the render cache: the photos are copied into ``folder``."""
-    key = hashlib.sha1(str(SCENE_VERSION).encode())
+def cache_folder(prefix, settings, V, F, colours, cameras):
+    """The render cache's folder for a scene, keyed by its ``settings`` (JSON), the figure and the cameras."""
+    key = hashlib.sha1(json.dumps(settings).encode())
     for array in (V, F, colours, *(np.hstack([c["K"].ravel(), c["R"].ravel(), c["t"]]) for c in cameras)):
         key.update(np.ascontiguousarray(array).tobytes())
-    cache = CACHE / f"turntable-{key.hexdigest()[:16]}"
+    return CACHE / f"{prefix}{key.hexdigest()[:16]}"
+
+
+def cached_turntable(folder, V, F, colours, cameras):
+    """``render_turntable`` through the render cache: the photos are copied into ``folder``."""
+    cache = cache_folder("turntable-", [SCENE_VERSION], V, F, colours, cameras)
     if not (cache / "done").exists():
         shot = render_turntable(str(cache), V, F, colours, cameras)
         (cache / "done").write_text("\n".join(os.path.basename(c["path"]) for c in shot))
