@@ -401,13 +401,14 @@ def rotation_matrices(rotation_vectors):
 def _consistent_branches(rotation_vectors, faces):
     """Chooses each face's angle branch (angle + 2*pi*k about its axis) to agree with its neighbours.
 
-    Quality-guided, as in phase unwrapping: the branch is carried along a
-    minimum spanning tree of the face graph whose edge weights are the
-    neighbours' relative rotation, so it never passes through a noisy region
-    (faces near a half turn, whose axes flip) when a smoother way round exists.
-    The tree is walked from each connected part's least-rotated region; a face
-    takes the branch nearest to its parent's, which is already final. Whole
-    layers of the walk are processed at once: a few hundred numpy steps.
+    Quality-guided, as in phase unwrapping: the branch is carried along a minimum spanning tree of
+    the face graph whose edge weights are the neighbours' relative rotation, so it never passes
+    through a noisy region (faces near a half turn, whose axes flip) when a smoother way round
+    exists, from each connected part's least-rotated region. Along a tree edge the signed angle
+    about the face's axis is its parent's (its axis turned the same way or flipped) plus the
+    principal difference of the two: an affine map per edge, so every face's angle is the
+    composition of the maps on its path from the seed, found for all faces at once by pointer
+    jumping (a dozen numpy steps where walking the tree's layers took thousands).
     """
     r = rotation_vectors.copy()
     m = len(r)
@@ -430,23 +431,21 @@ def _consistent_branches(rotation_vectors, faces):
     seeds = np.empty(n_parts, dtype=np.int64)
     by_angle = np.argsort(smoothed)[::-1]
     seeds[part[by_angle]] = by_angle  # the last write per part is its least-rotated face
-    # One walk from a virtual root (index m) joined to every seed.
+    # The tree's parents, from a virtual root (index m) joined to every seed; a seed is its own parent.
     root_row = sp.csr_matrix((np.ones(n_parts), (np.zeros(n_parts, dtype=np.int64), seeds)), shape=(1, m))
     graph = sp.bmat([[tree, sp.csr_matrix((m, 1))], [root_row, sp.csr_matrix((1, 1))]], format="csr")
-    visit, predecessor = csgraph.breadth_first_order(graph, m, directed=True, return_predecessors=True)
-    visit = visit[1:]
-    parent = predecessor[visit]
-    # In breadth-first order the parents' visit positions never decrease, so
-    # each layer is a contiguous run: the faces whose parent precedes it.
-    position = np.empty(m + 1, dtype=np.int64)
-    position[m] = -1
-    position[visit] = np.arange(m)
-    parent_position = position[parent]
-    start = int(np.searchsorted(parent_position, 0))  # the seeds keep their principal branch
-    while start < m:
-        stop = int(np.searchsorted(parent_position, start))
-        face, ref = visit[start:stop], r[parent[start:stop]]
-        k = np.rint((np.einsum("ij,ij->i", axis[face], ref) - angle[face]) / (2 * np.pi))
-        r[face] = axis[face] * (angle[face] + 2 * np.pi * k)[:, None]
-        start = stop
-    return r
+    _, predecessor = csgraph.breadth_first_order(graph, m, directed=True, return_predecessors=True)
+    parent = predecessor[:m].copy()
+    parent[seeds] = seeds
+    # theta = sign * theta_parent + offset, sign = +-1 as the axes agree, offset in (-pi, pi]; a seed
+    # keeps its principal angle (sign 1, offset 0). Pointer jumping composes the maps up to the seeds.
+    sign = np.where(np.einsum("ij,ij->i", axis, axis[parent]) < 0, -1.0, 1.0)
+    difference = angle - sign * angle[parent]
+    offset = difference - 2 * np.pi * np.rint(difference / (2 * np.pi))
+    sign[seeds], offset[seeds] = 1.0, 0.0
+    ancestor = parent
+    while not (parent[ancestor] == ancestor).all():
+        offset = offset + sign * offset[ancestor]
+        sign = sign * sign[ancestor]
+        ancestor = ancestor[ancestor]
+    return axis * (sign * angle[ancestor] + offset)[:, None]

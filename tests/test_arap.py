@@ -81,18 +81,22 @@ def test_with_nothing_still_each_part_follows_its_interpolated_centroid():
         assert np.abs(area_weighted_centroid(X, F) - expected).max() <= 1e-3 * diagonal(V0)
 
 
-def test_curl_follows_the_real_curl_not_the_short_way():
-    """Half-way through a 270 degree curl the tentacle is curled 135 degrees.
+@pytest.mark.parametrize("degrees, tolerance", [(270.0, 1e-3), (450.0, 1e-2), (600.0, 1e-2)])
+def test_curl_follows_the_real_curl_not_the_short_way(degrees, tolerance):
+    """Half-way through a curl of 270 degrees the tentacle is curled 135 degrees.
 
     Without consistent rotation branches the tip faces rotate -90 degrees
-    instead and the in-between is far from any bend."""
-    V0, V1, F = tentacle_character(270.0)
+    instead and the in-between is far from any bend. Past a turn the faces near
+    the tip are a full turn apart from the base's: measured 0.025 % (270), 0.5 %
+    (450) and 0.8 % (600) of the size off (branches walked layer by layer with
+    the projected angle: 21 % at 450)."""
+    V0, V1, F = tentacle_character(degrees)
     half = ArapInterpolator(V0, V1, F)(0.5)
-    truth = tentacle_character(135.0)[1]
+    truth = tentacle_character(degrees / 2)[1]
     a, b = half - half.mean(axis=0), truth - truth.mean(axis=0)
     U, _, Wt = np.linalg.svd(a.T @ b)
     aligned = a @ (U @ Wt)
-    assert np.abs(aligned - b).max() <= 1e-3 * diagonal(V0)
+    assert np.abs(aligned - b).max() <= tolerance * diagonal(V0)
 
 
 def test_result_does_not_depend_on_vertex_order():
