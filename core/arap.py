@@ -194,25 +194,26 @@ class ArapInterpolator:
             full -= t * self._L_W1
             rhs[:, 3 * i:3 * i + 3] = full[:m]
         solution = self._lu.solve(rhs) if m else rhs
-        if interpolated:  # (in-betweens, 3m): the nodes' corrections mixed by one matrix product
-            by_node = solution.reshape(m, len(solve_at), 3).transpose(1, 0, 2).reshape(len(solve_at), -1)
-            mixed = _lagrange_weights(nodes, ts)[:, 1:-1] @ by_node
-        out = np.empty((len(ts),) + self.source_vertices.shape)
-        X = np.empty((n, 3))
-        for i, t in enumerate(ts):
-            X[:m] = mixed[i].reshape(m, 3) if interpolated else solution[:, 3 * i:3 * i + 3]
-            X[m:] = 0.0
-            # Each component is shifted so its anchor vertices (the still ones, weighted) keep
-            # their place on the linear path, the correction's anchor-weighted mean made zero.
-            if self._n_comp == 1:
-                X -= (self._anchor @ X) / self._comp_anchor[0]
-            else:
-                shift = np.stack([np.bincount(self._component, weights=self._anchor * X[:, c],
+        # The corrections at the solved times, known vertices zero: (solved, n, 3)
+        corrections = np.zeros((len(solve_at), n, 3))
+        corrections[:, :m] = solution.reshape(m, len(solve_at), 3).transpose(1, 0, 2)
+        # Each component is shifted so its anchor vertices (the still ones, weighted) keep their
+        # place on the linear path, the correction's anchor-weighted mean made zero. The shift and
+        # the mixing in t are linear (the weights sum to one), so both act on the few solved times,
+        # and the vertices are put back in the caller's order there too, not once per in-between.
+        if self._n_comp == 1:
+            corrections -= (np.einsum("n,knc->kc", self._anchor, corrections) / self._comp_anchor[0])[:, None, :]
+        else:
+            for k in range(len(solve_at)):
+                shift = np.stack([np.bincount(self._component, weights=self._anchor * corrections[k, :, c],
                                               minlength=self._n_comp) for c in range(3)], axis=1)
-                X -= (shift / self._comp_anchor[:, None])[self._component]
-            X += (1.0 - t) * self._W0
-            X += t * self._W1
-            out[i] = X[self._to_internal]
+                corrections[k] -= (shift / self._comp_anchor[:, None])[self._component]
+        corrections = corrections[:, self._to_internal].reshape(len(solve_at), -1)
+        # (in-betweens, 3N): the solved times' corrections mixed by one matrix product
+        out = (_lagrange_weights(nodes, ts)[:, 1:-1] @ corrections if interpolated else corrections)
+        out = out.reshape((len(ts),) + self.source_vertices.shape)
+        out += (1.0 - ts)[:, None, None] * self.source_vertices
+        out += ts[:, None, None] * self.target_vertices
         return out
 
     def _interpolated_gradients(self, t):
