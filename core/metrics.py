@@ -18,16 +18,24 @@ from .meshcheck import bounding_box_diagonal
 
 def area_and_volume(vertices, faces):
     """Surface area and signed enclosed volume (meaningful for closed, outward-oriented surfaces)."""
-    XT = np.ascontiguousarray(np.asarray(vertices, dtype=np.float64).T)
+    area, volume = areas_and_volumes([vertices], faces)
+    return float(area[0]), float(volume[0])
+
+
+def areas_and_volumes(poses, faces):
+    """Surface areas and signed enclosed volumes of several poses of one mesh: two (K,) arrays.
+
+    The poses are laid out (coordinate, vertex, pose), so one gather of a face's corners serves
+    every pose: the per-face work of many in-betweens at once."""
+    P = np.ascontiguousarray(np.transpose(np.asarray(poses, dtype=np.float64), (2, 1, 0)))
     F = np.asarray(faces, dtype=np.int64)
-    area = volume = 0.0
-    for part in chunks(len(F)):
-        # One gather of the corners serves both; (b-a) x (c-a) = b x c + c x a + a x b.
-        a, b, c = (XT[:, F[part, k]] for k in range(3))
-        bc = cross_rows(b, c)
-        area += 0.5 * np.sqrt(((bc + cross_rows(c, a) + cross_rows(a, b)) ** 2).sum(axis=0)).sum()
-        volume += (a * bc).sum() / 6.0
-    return float(area), float(volume)
+    area, volume = np.zeros(P.shape[2]), np.zeros(P.shape[2])
+    for part in chunks(len(F), max(256, 16384 // max(P.shape[2], 1))):
+        a, b, c = (P[:, F[part, k]] for k in range(3))
+        volume += (a * cross_rows(b, c)).sum(axis=(0, 1)) / 6.0
+        normal = cross_rows(b - a, c - a)
+        area += 0.5 * np.sqrt((normal * normal).sum(axis=0)).sum(axis=0)
+    return area, volume
 
 
 def vertex_areas(vertices, faces):
@@ -97,24 +105,23 @@ def distortion_report(frames, ts, source_vertices, target_vertices, faces, edge_
     closed = is_closed(F)
     E = igl.edges(F) if edge_lengths else None
 
-    def measures(X):
-        X = np.asarray(X, dtype=np.float64)
-        area, volume = area_and_volume(X, F)
-        lengths = np.linalg.norm(X[E[:, 0]] - X[E[:, 1]], axis=1) if edge_lengths else None
-        return area, volume if closed else np.nan, lengths
+    areas, volumes = areas_and_volumes([source_vertices, target_vertices, *frames], F)
+    (a0, a1), (v0, v1) = areas[:2], volumes[:2]
+    area = areas[2:] / ((1.0 - ts) * a0 + ts * a1) - 1.0
+    volume = volumes[2:] / ((1.0 - ts) * v0 + ts * v1) - 1.0 if closed else None
+    edge = None
+    if edge_lengths:
+        def lengths(X):
+            X = np.asarray(X, dtype=np.float64)
+            return np.linalg.norm(X[E[:, 0]] - X[E[:, 1]], axis=1)
 
-    (a0, v0, l0), (a1, v1, l1) = measures(source_vertices), measures(target_vertices)
-    area, volume, edge = [], [], []
-    for t, X in zip(ts, frames):
-        a, v, lengths = measures(X)
-        area.append(a / ((1.0 - t) * a0 + t * a1) - 1.0)
-        volume.append(v / ((1.0 - t) * v0 + t * v1) - 1.0)
-        if edge_lengths:
+        l0, l1, edge = lengths(source_vertices), lengths(target_vertices), []
+        for t, X in zip(ts, frames):
             reference = (1.0 - t) * l0 + t * l1
             ok = reference > 0
-            edge.append(float(np.mean(np.abs(lengths[ok] / reference[ok] - 1.0))) if ok.any() else 0.0)
-    return DistortionReport(ts, np.array(area), np.array(volume) if closed else None,
-                            np.array(edge) if edge_lengths else None)
+            edge.append(float(np.mean(np.abs(lengths(X)[ok] / reference[ok] - 1.0))) if ok.any() else 0.0)
+        edge = np.array(edge)
+    return DistortionReport(ts, area, volume, edge)
 
 
 def still_part_drift(frames, ts, source_vertices, target_vertices, still=0.001):
