@@ -68,9 +68,27 @@ def shape_key_array(obj, name):
     return co.reshape(-1, 3).astype(np.float64)
 
 
+def _corner_vertices(mesh):
+    """The vertex of every face corner, in face order. The corners' attribute is copied as one
+    block; ``loops.foreach_get("vertex_index")`` visits each corner (600x slower at 100k)."""
+    corners = np.empty(len(mesh.loops), dtype=np.int32)
+    attribute = mesh.attributes.get(".corner_vert")
+    if attribute is not None:
+        attribute.data.foreach_get("value", corners)
+    else:
+        mesh.loops.foreach_get("vertex_index", corners)
+    return corners
+
+
+def _all_triangles(mesh):
+    return len(mesh.loops) == 3 * len(mesh.polygons)  # every face has at least 3 corners
+
+
 def triangle_array(obj, role="mesh"):
     """Triangles (M, 3) int64 of the mesh's faces (from loop_triangles)."""
     mesh = _mesh_of(obj, role)
+    if _all_triangles(mesh):  # (scans and cleaned key poses): the faces are their own triangles
+        return _corner_vertices(mesh).reshape(-1, 3).astype(np.int64)
     mesh.calc_loop_triangles()
     tri = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int32)
     mesh.loop_triangles.foreach_get("vertices", tri)
@@ -80,11 +98,12 @@ def triangle_array(obj, role="mesh"):
 def polygon_signature(obj, role="mesh"):
     """(corner counts, corner vertex indices): equal exactly when two meshes share connectivity."""
     mesh = _mesh_of(obj, role)
-    totals = np.empty(len(mesh.polygons), dtype=np.int32)
-    mesh.polygons.foreach_get("loop_total", totals)
-    corners = np.empty(len(mesh.loops), dtype=np.int32)
-    mesh.loops.foreach_get("vertex_index", corners)
-    return totals, corners
+    if _all_triangles(mesh):
+        totals = np.full(len(mesh.polygons), 3, dtype=np.int32)
+    else:
+        totals = np.empty(len(mesh.polygons), dtype=np.int32)
+        mesh.polygons.foreach_get("loop_total", totals)
+    return totals, _corner_vertices(mesh)
 
 
 def same_connectivity(a, b):
