@@ -108,18 +108,19 @@ def _resize(ms, target_faces):
     """Even triangles near the target count (isotropic remeshing), then exactly it (quadric collapse)."""
     import pymeshlab
 
+    def collapse_to(faces):
+        if ms.current_mesh().face_number() > faces:
+            ms.meshing_decimation_quadric_edge_collapse(targetfacenum=faces, preservetopology=True,
+                                                        preservenormal=True, qualitythr=0.5, optimalplacement=True)
+
     area = ms.get_geometric_measures()["surface_area"]
     edge = 0.9 * np.sqrt(4.0 * area / (np.sqrt(3.0) * target_faces))  # a little short: collapse trims the rest
-    if ms.current_mesh().face_number() > 4 * target_faces:
-        # Remeshing a dense scan spends most of its time collapsing edges; quadric collapse does that
-        # part in a fraction of the time, keeping what 4x the target can show (a third less time
-        # in all, the same distance to the scan)
-        ms.meshing_decimation_quadric_edge_collapse(targetfacenum=4 * target_faces, preservetopology=True,
-                                                    preservenormal=True, qualitythr=0.5, optimalplacement=True)
+    # Remeshing a dense scan spends most of its time collapsing edges; quadric collapse does that part
+    # in a fraction of the time, keeping what 4x the target can show (a third less time in all, the
+    # same distance to the scan)
+    collapse_to(4 * target_faces)
     ms.meshing_isotropic_explicit_remeshing(targetlen=pymeshlab.PureValue(edge), iterations=6)
-    if ms.current_mesh().face_number() > target_faces:
-        ms.meshing_decimation_quadric_edge_collapse(targetfacenum=target_faces, preservetopology=True,
-                                                    preservenormal=True, qualitythr=0.5, optimalplacement=True)
+    collapse_to(target_faces)
 
 
 MAX_TARGET_FACES = 2_000_000  # beyond this remeshing runs for minutes and gigabytes
