@@ -553,11 +553,30 @@ class VoxelGrid:
             [[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
 
     def sample(self, values, X):
-        """Trilinear lookup of a field given per voxel (flat, x fastest) at points ``X``."""
-        from scipy.ndimage import map_coordinates
-        nx, ny, nz = self.shape
-        q = (np.asarray(X) - self.origin) / self.spacing
-        return map_coordinates(values.reshape(nz, ny, nx), q[:, ::-1].T, order=1, mode="nearest")
+        """Trilinear lookup of a field given per voxel (flat, x fastest) at points ``X``; outside the
+        grid, the nearest face's value (map_coordinates' order 1, mode 'nearest', by plain gathers:
+        several times faster, and the turntable fit calls it thousands of times)."""
+        shape = np.array(self.shape)
+        if (shape < 2).any():
+            from scipy.ndimage import map_coordinates
+            nx, ny, nz = self.shape
+            q = (np.asarray(X) - self.origin) / self.spacing
+            return map_coordinates(values.reshape(nz, ny, nx), q[:, ::-1].T, order=1, mode="nearest")
+        q = np.clip((np.asarray(X, dtype=np.float64) - self.origin) / self.spacing, 0.0, shape - 1)
+        corner = np.minimum(q.astype(np.int64), shape - 2)
+        f = q - corner
+        nx, ny = self.shape[0], self.shape[1]
+        index = corner[:, 0] + nx * (corner[:, 1] + ny * corner[:, 2])
+        flat = np.asarray(values).ravel()
+        fx, fy, fz = f[:, 0], f[:, 1], f[:, 2]
+
+        def along_x(i):
+            return flat[i] * (1.0 - fx) + flat[i + 1] * fx
+
+        def along_xy(i):
+            return along_x(i) * (1.0 - fy) + along_x(i + nx) * fy
+
+        return along_xy(index) * (1.0 - fz) + along_xy(index + nx * ny) * fz
 
 
 def _project(cam, X, scale=1):
@@ -565,12 +584,12 @@ def _project(cam, X, scale=1):
     ``X`` in a camera, in its photo shrunk ``scale`` times. K's pixel coordinates have their origin
     at the photo's top-left corner (COLMAP's and Blender's convention), so a pixel's centre is at
     +0.5 there."""
-    Xc = X @ cam["R"].T + cam["t"]
-    z = Xc[:, 2]
-    K = cam["K"]
+    K, R, t = cam["K"], cam["R"], cam["t"]
+    h = X @ (K @ R).T + K @ t  # homogeneous pixel coordinates in one product (K's last row is 0 0 1)
+    z = h[:, 2]
     with np.errstate(divide="ignore", invalid="ignore"):
-        u = (K[0, 0] * Xc[:, 0] / z + K[0, 1] * Xc[:, 1] / z + K[0, 2]) / scale - 0.5
-        v = (K[1, 1] * Xc[:, 1] / z + K[1, 2]) / scale - 0.5
+        u = h[:, 0] / z / scale - 0.5
+        v = h[:, 1] / z / scale - 0.5
     return u, v, z
 
 
@@ -602,6 +621,21 @@ def _signed_pixel_distance(mask):
     return (distance_transform_edt(~mask) - distance_transform_edt(mask)).astype(np.float32)
 
 
+def _bilinear_inside(image, u, v):
+    """Bilinear lookup at points inside the image (0 <= u <= w - 1, 0 <= v <= h - 1), as
+    map_coordinates' order 1 but by plain gathers: several times faster."""
+    h, w = image.shape
+    if h < 2 or w < 2:
+        return _sample_image(image, u, v)
+    iu, iv = np.minimum(u.astype(np.int64), w - 2), np.minimum(v.astype(np.int64), h - 2)
+    fu, fv = u - iu, v - iv
+    flat = image.ravel()
+    i = iv * w + iu
+    top = flat[i] * (1.0 - fu) + flat[i + 1] * fu
+    bottom = flat[i + w] * (1.0 - fu) + flat[i + w + 1] * fu
+    return top * (1.0 - fv) + bottom * fv
+
+
 def _sample_image(image, u, v, order=1, cval=np.nan):
     from scipy.ndimage import map_coordinates
     return map_coordinates(image, np.stack([v, u]), order=order, mode="constant", cval=cval)
@@ -623,7 +657,7 @@ def _hull_values(X, cams, distances, min_views=2, dissent=0.0):
         h, w = distance.shape
         inside = (z > 0) & (u >= 0) & (v >= 0) & (u <= w - 1) & (v <= h - 1)
         d = np.full(len(X), -np.inf)
-        d[inside] = _sample_image(distance, u[inside], v[inside]) * z[inside] / cam["K"][0, 0]
+        d[inside] = _bilinear_inside(distance, u[inside], v[inside]) * z[inside] / cam["K"][0, 0]
         if most:
             top = np.sort(np.vstack([top, d]), axis=0)[1:]
         else:
