@@ -622,11 +622,9 @@ def _signed_pixel_distance(mask):
 
 
 def _bilinear_inside(image, u, v):
-    """Bilinear lookup at points inside the image (0 <= u <= w - 1, 0 <= v <= h - 1), as
-    map_coordinates' order 1 but by plain gathers: several times faster."""
+    """Bilinear lookup at points inside an image of at least 2 x 2 pixels (0 <= u <= w - 1,
+    0 <= v <= h - 1), as map_coordinates' order 1 but by plain gathers: several times faster."""
     h, w = image.shape
-    if h < 2 or w < 2:
-        return _sample_image(image, u, v)
     iu, iv = np.minimum(u.astype(np.int64), w - 2), np.minimum(v.astype(np.int64), h - 2)
     fu, fv = u - iu, v - iv
     flat = image.ravel()
@@ -637,6 +635,14 @@ def _bilinear_inside(image, u, v):
 
 
 def _sample_image(image, u, v, order=1, cval=np.nan):
+    """``image`` at array coordinates ``u`` (column), ``v`` (row), ``cval`` outside it
+    (map_coordinates' mode 'constant')."""
+    h, w = image.shape
+    if order == 1 and h >= 2 and w >= 2:  # the plane sweep's lookups: plain gathers, several times faster
+        inside = (u >= 0) & (v >= 0) & (u <= w - 1) & (v <= h - 1)  # NaN coordinates are outside
+        out = np.full(np.shape(u), cval, dtype=image.dtype)
+        out[inside] = _bilinear_inside(image, u[inside], v[inside])
+        return out
     from scipy.ndimage import map_coordinates
     return map_coordinates(image, np.stack([v, u]), order=order, mode="constant", cval=cval)
 
@@ -657,7 +663,7 @@ def _hull_values(X, cams, distances, min_views=2, dissent=0.0):
         h, w = distance.shape
         inside = (z > 0) & (u >= 0) & (v >= 0) & (u <= w - 1) & (v <= h - 1)
         d = np.full(len(X), -np.inf)
-        d[inside] = _bilinear_inside(distance, u[inside], v[inside]) * z[inside] / cam["K"][0, 0]
+        d[inside] = _sample_image(distance, u[inside], v[inside]) * z[inside] / cam["K"][0, 0]
         if most:
             top = np.sort(np.vstack([top, d]), axis=0)[1:]
         else:
