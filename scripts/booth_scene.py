@@ -12,13 +12,12 @@ each with its photo's ``path``. Renders are cached under ``.cache/renders`` of t
 each scene once for both Blender lines and a fresh clone renders it anew.
 """
 
-import os
 
 import bpy
 import numpy as np
 from mathutils import Matrix
 
-from turntable_scene import cache_folder, ring_cameras
+from turntable_scene import cache_folder, fill_cache, ring_cameras
 
 SCENE_VERSION = 3  # bump when the scene below changes what the photos look like
 BACKDROPS = {"white": 0.9, "grey": 0.2, "black": 0.0}
@@ -45,9 +44,8 @@ def booth_photos(V, F, colours, width=640, height=480, rings=((15.0, 18), (40.0,
     folder = cache_folder("", [SCENE_VERSION, width, height, rings, backdrop, samples, drift, seed, prefilter],
                           V, F, colours, cameras)
     paths = [str(folder / f"photo{i:03d}.png") for i in range(len(cameras))]
-    if not (folder / "done").exists():
-        _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, drift, seed, prefilter)
-        (folder / "done").write_text("\n".join(os.path.basename(p) for p in paths))
+    fill_cache(folder, lambda: _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, drift, seed,
+                                       prefilter))
     return [dict(c, path=p, mask_path=p.replace("photo", "mask")) for c, p in zip(cameras, paths)]
 
 
@@ -96,6 +94,7 @@ def _disc(radius, depth=0.04, segments=128):
 
 
 def _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, drift, seed, prefilter):
+    """Renders the booth photos (and their exact masks) to ``paths``; returns them."""
     folder.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)
     scene = bpy.data.scenes.new("EStop booth")
@@ -165,6 +164,7 @@ def _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, dri
     for obj in (*turning, camera, *(light for light, _, _ in lights)):
         bpy.data.objects.remove(obj)
     bpy.data.scenes.remove(scene)
+    return paths
 
 
 def _place_camera(scene, camera, cam):

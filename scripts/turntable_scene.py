@@ -85,12 +85,18 @@ def cache_folder(prefix, settings, V, F, colours, cameras):
     return CACHE / f"{prefix}{key.hexdigest()[:16]}"
 
 
+def fill_cache(cache, render):
+    """Calls ``render()`` (it writes the photos into the folder ``cache`` and returns their paths)
+    unless an earlier run filled it: a folder counts only once its ``done`` file lists them."""
+    if not (cache / "done").exists():
+        paths = render()
+        (cache / "done").write_text("\n".join(os.path.basename(p) for p in paths))
+
+
 def cached_turntable(folder, V, F, colours, cameras):
     """``render_turntable`` through the render cache: the photos are copied into ``folder``."""
     cache = cache_folder("turntable-", [SCENE_VERSION], V, F, colours, cameras)
-    if not (cache / "done").exists():
-        shot = render_turntable(str(cache), V, F, colours, cameras)
-        (cache / "done").write_text("\n".join(os.path.basename(c["path"]) for c in shot))
+    fill_cache(cache, lambda: [c["path"] for c in render_turntable(str(cache), V, F, colours, cameras)])
     os.makedirs(folder, exist_ok=True)
     shot = []
     for i, cam in enumerate(cameras):
