@@ -46,6 +46,7 @@ class ReconstructionOptions:
     # flat junk beside the feet of a figure on a turntable (few views carve it there), so it waits
     # for the ground's removal; 0: every view carves
     hull_dissent: float = 0.0
+    remove_ground: bool = True        # cut the figure off the ground it stands on (ground_height)
     stereo: bool = True               # False: the visual hull alone
     stereo_scale: int = 2             # depth maps at 1/stereo_scale of the photo size
     depth_samples: int = 48
@@ -209,6 +210,8 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
     if (hull < 0).sum() < 8:
         raise EStopError("The silhouettes do not agree on any volume: check the cameras (or the capture mode) "
                          "and the silhouette threshold.")
+    if options.remove_ground:
+        hull = cut_below_ground(grid, hull, cams, masks)
     field_ = np.clip(hull / grid.truncation, -1.0, 1.0)
     if options.stereo and options.colmap_binary:
         steps.begin("stereo", "Matching the photos (COLMAP PatchMatch)")
@@ -715,6 +718,68 @@ def hull_field(grid, cams, masks, dissent=0.0, chunk=1 << 20):
     out = np.minimum(out, 10 * grid.spacing)
     _close_box(grid, out, 10 * grid.spacing)
     return out
+
+
+def ground_height(grid, hull, cams, masks, up, rays_per_view=1500):
+    """Height (along ``up``) of the ground the figure stands on, or None when the photos show none.
+
+    A silhouette's edge is where a ray grazes the figure, and where that ray first enters the hull
+    is a point of the figure's own surface (or of a shadow it casts: both lie on the ground at its
+    feet). Below the ground no ray grazes anything: the hull there is a cone that no photo can
+    carve (the soles hide it from every camera above them). So the ground is the lowest height where
+    the rims are dense (per voxel of height, a quarter of the densest band in the figure's lower
+    half) and come from three views or more: the soles' edges and the outlines of the shadows
+    round them make such a band; a ray that slips past them into the cone below is a sparse one.
+    For a figure resting on a rounded bottom it is the lowest rims the cameras see."""
+    from scipy.ndimage import binary_erosion
+
+    heights, views = [], []
+    for index, (cam, mask) in enumerate(zip(cams, masks)):
+        edge = mask & ~binary_erosion(mask)
+        edge[:2], edge[-2:], edge[:, :2], edge[:, -2:] = False, False, False, False  # the frame is no rim
+        v, u = np.nonzero(edge)
+        if len(u) > rays_per_view:
+            pick = np.linspace(0, len(u) - 1, rays_per_view).astype(np.int64)
+            u, v = u[pick], v[pick]
+        rays = pixel_rays(cam, u + 0.5, v + 0.5)
+        C = _centre(cam)
+        depth = _hull_entry(C, rays, grid, hull)
+        hit = np.isfinite(depth)
+        heights.append((C + rays[hit] * depth[hit, None]) @ up)
+        views.append(np.full(hit.sum(), index))
+    heights, views = np.concatenate(heights), np.concatenate(views)
+    if len(heights) == 0:
+        return None
+    order = np.argsort(heights)
+    heights, views = heights[order], views[order]
+    count = np.searchsorted(heights, heights + grid.spacing, side="right") - np.arange(len(heights))
+    lower = heights < np.median(heights)
+    dense = count >= 0.25 * count[lower].max(initial=0)
+    for start in np.flatnonzero(dense):
+        if len(np.unique(views[start:start + count[start]])) >= 3:
+            return float(heights[start])
+    return None
+
+
+def cut_below_ground(grid, hull, cams, masks):
+    """The hull above the ground the figure stands on (``ground_height``, along the camera ring's
+    up axis): the cone under its soles cut away. Unchanged when the cameras form no ring, or some
+    look from below (the figure does not stand on anything they could not see through)."""
+    from .camera import ring_up_axis
+
+    centres = np.array([_centre(c) for c in cams])
+    try:
+        up = ring_up_axis(centres, [-c["R"][1] for c in cams])
+    except EStopError:
+        return hull
+    ground = ground_height(grid, hull, cams, masks, up)
+    if ground is None or (centres @ up).min() <= ground:  # a camera under the ground would see nothing
+        return hull
+    steps = [up[k] * np.arange(n) for k, n in enumerate(grid.shape)]  # the height per voxel, x fastest
+    height = (grid.origin @ up + grid.spacing * (steps[0][None, None] + steps[1][None, :, None]
+                                                 + steps[2][:, None, None])).ravel()
+    # the hull intersected with the half-space above the ground
+    return np.maximum(hull, np.minimum(ground - height, 10 * grid.spacing))
 
 
 def _close_box(grid, values, outside):

@@ -223,3 +223,74 @@ def test_a_later_key_pose_reuses_the_booth_cameras_photo_by_photo():
         same_booth_cameras(booth, booth_paths, paths[:11], "Pose A")
     with pytest.raises(EStopError, match="reconstruct it first"):
         same_booth_cameras(booth[:2], booth_paths, paths)
+
+
+def _ring_cameras(elevations, per_ring=12, distance=3.0, target=(0.0, 0.0, 0.0)):
+    """Cameras on rings about +Z looking at ``target``, 320x240."""
+    cameras = []
+    for elevation in elevations:
+        for k in range(per_ring):
+            a, e = 2 * np.pi * (k + 0.5 * (elevation < 0)) / per_ring, np.radians(elevation)
+            eye = np.asarray(target) + distance * np.array([np.cos(e) * np.sin(a), -np.cos(e) * np.cos(a), np.sin(e)])
+            forward = (np.asarray(target) - eye) / np.linalg.norm(np.asarray(target) - eye)
+            right = np.cross(forward, [0, 0, 1.0])
+            right /= np.linalg.norm(right)
+            R = np.stack([right, np.cross(forward, right), forward])
+            K = np.array([[300.0, 0, 160], [0, 300.0, 120], [0, 0, 1]])
+            cameras.append({"K": K, "R": R, "t": -R @ eye, "width": 320, "height": 240})
+    return cameras
+
+
+@pytest.mark.one_line
+def test_the_ground_and_the_contact_shadow_are_cut_away_and_the_figure_kept():
+    """A figure standing on z = 0 with a dark shadow on the ground round its feet (in every
+    silhouette, as on a white turntable), photographed from two rings above: the hull below the
+    ground (a cone no photo can carve) is cut, nothing of the figure above it."""
+    import igl
+
+    from core.metrics import mesh_mask
+    from core.reconstruct import cut_below_ground, figure_grid, ground_height, hull_field
+
+    V, F = igl.read_triangle_mesh(str(require_shared("cheburashka", "cheburashka_rest.obj")))
+    V = V - [*V[:, :2].mean(axis=0), V[:, 2].min()]
+    height = V[:, 2].max()
+    feet = V[V[:, 2] < 0.02 * height]
+    centre = feet[:, :2].mean(axis=0)
+    radius = np.linalg.norm(feet[:, :2] - centre, axis=1).max() + 0.15 * height
+    a = np.linspace(0, 2 * np.pi, 65)[:-1]
+    shadow = np.vstack([[*centre, 0.0], np.c_[centre + radius * np.c_[np.cos(a), np.sin(a)], np.zeros(64)]])
+    fan = np.c_[np.zeros(64, dtype=int), 1 + np.arange(64), 1 + (np.arange(64) + 1) % 64]
+    cameras = _ring_cameras((15.0, 40.0), target=(0.0, 0.0, 0.4 * height))
+    masks = [mesh_mask(V, F, c) | mesh_mask(shadow, fan, c) for c in cameras]
+    grid = figure_grid(cameras, masks, 96)
+    hull = hull_field(grid, cameras, masks)
+    z = grid.points()[:, 2]
+    ground = ground_height(grid, hull, cameras, masks, np.array([0.0, 0.0, 1.0]))
+    cut = cut_below_ground(grid, hull, cameras, masks)
+    below, above = z < -grid.spacing, z > grid.spacing
+    print(f"ground found at {ground / grid.spacing:+.2f} voxels; hull voxels below the ground "
+          f"{(hull[below] < 0).sum()} -> {(cut[below] < 0).sum()}, above {(hull[above] < 0).sum()} -> "
+          f"{(cut[above] < 0).sum()}")
+    assert -grid.spacing <= ground <= 0.5 * grid.spacing
+    assert (hull[below] < 0).sum() > 100 and not (cut[below] < 0).any()  # measured 206 voxels of cone
+    assert np.array_equal(cut[above] < 0, hull[above] < 0)
+
+
+@pytest.mark.one_line
+def test_a_figure_seen_from_below_too_keeps_its_underside():
+    """Cameras above and below a floating figure: its underside is seen, there is no ground to cut."""
+    import igl
+
+    from core.metrics import mesh_mask
+    from core.reconstruct import cut_below_ground, figure_grid, hull_field
+
+    V, F = igl.read_triangle_mesh(str(require_shared("cheburashka", "cheburashka_rest.obj")))
+    V = V - V.mean(axis=0)
+    cameras = _ring_cameras((-35.0, 20.0))
+    masks = [mesh_mask(V, F, c) for c in cameras]
+    grid = figure_grid(cameras, masks, 96)
+    hull = hull_field(grid, cameras, masks)
+    cut = cut_below_ground(grid, hull, cameras, masks)
+    kept = (cut < 0).sum() / (hull < 0).sum()
+    print(f"hull voxels kept {100 * kept:.2f} %")
+    assert kept > 0.995
