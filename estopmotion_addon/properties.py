@@ -125,6 +125,9 @@ class EStopSceneState(bpy.types.PropertyGroup):
                                        description="Face count of cleaned meshes")
     stereo: bpy.props.BoolProperty(name="Stereo", default=True,
                                    description="Match the photos to recover hollows; off: the visual hull alone")
+    remove_ground: bpy.props.BoolProperty(
+        name="Cut the Ground", default=True,
+        description="Cut the figure off the turntable or table it stands on, with its contact shadows")
     # Last runs, shown in the panels.
     last_reconstruction: bpy.props.StringProperty(description="Cameras and timing of the last reconstruction")
     last_clean_before: bpy.props.StringProperty(description="Topology before the last cleaning")
