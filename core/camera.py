@@ -63,9 +63,7 @@ def solve_camera(points_2d, points_3d, image_size, focal_px=None):
     _check_spread(x, X, focal_px is None)
     cx, cy = width / 2.0, height / 2.0
     if focal_px is None:
-        f, R, t = _dlt(x, X, cx, cy)
-        params = _refine(x, X, cx, cy, np.r_[f, rotation_vectors(R[None])[0], t], free_focal=True)
-        f, R, t = params[0], rotation_matrices(params[None, 1:4])[0], params[4:7]
+        f, R, t = _free_focal_pose(x, X, cx, cy, width, height)
     else:
         f = float(focal_px)
         R, t = _pnp(x, X, f, cx, cy, width, height)
@@ -80,6 +78,37 @@ def solve_camera(points_2d, points_3d, image_size, focal_px=None):
                          "some pairs do not match, pick them again.")
     errors = np.linalg.norm(project(K, R, t, X) - x, axis=1)
     return CameraSolution(K, R, t, float(np.sqrt(np.mean(errors ** 2))), errors)
+
+
+def _free_focal_pose(x, X, cx, cy, width, height):
+    """Focal length and pose refined from several starts, the one that fits best kept: the DLT's,
+    and a robust pose at focal lengths from a wide angle to a long lens. With ten clicks on a
+    mesh a little off the clicked points, the DLT alone starts Levenberg-Marquardt in the wrong
+    basin about once in thirty (points behind the camera, or tens of pixels off)."""
+    starts = []
+    try:
+        starts.append(_dlt(x, X, cx, cy))
+    except (np.linalg.LinAlgError, ValueError):
+        pass
+    for focal in max(width, height) * np.geomspace(0.5, 8.0, 9):
+        try:
+            starts.append((focal, *_pnp(x, X, focal, cx, cy, width, height)))
+        except EStopError:
+            continue
+    best, best_cost = None, np.inf
+    for f, R, t in starts:
+        params = _refine(x, X, cx, cy, np.r_[f, rotation_vectors(R[None])[0], t], free_focal=True)
+        f, R, t = params[0], rotation_matrices(params[None, 1:4])[0], params[4:7]
+        if not (f > 0 and (X @ R[2] + t[2] > 0).all()):
+            continue
+        K = np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]])
+        cost = np.sum((project(K, R, t, X) - x) ** 2)
+        if cost < best_cost:
+            best, best_cost = (f, R, t), cost
+    if best is None:
+        raise EStopError("The pairs give no valid camera (the points land behind it, or the focal length comes "
+                         "out negative): check that they match.")
+    return best
 
 
 def _check_spread(x, X, free_focal):

@@ -25,6 +25,27 @@ def test_exact_clicks_give_the_exact_camera():
         assert solution.rms_px < 1e-6 and np.allclose(solution.R, R, atol=1e-8) and np.allclose(solution.t, t)
 
 
+def test_ten_clicks_on_a_mesh_a_little_off_always_give_the_camera():
+    """The demo's shot camera, ten clicks on the figure's extremities, each clicked vertex up to a
+    few mm off the point clicked (a coarse scan): the DLT alone started the fit in the wrong basin in
+    11 of these 100 trials (points behind the camera, or 40 px off) and the alignment failed."""
+    from core.landmarks import farthest_points
+    from core.meshcheck import bounding_box_diagonal
+    from core.procedural import figure_poses
+    from core.turntable import look_at_camera
+
+    (V,), _, _ = figure_poses("biped", "dark_paint", 0)
+    clicked = V[farthest_points(V, 16, start=np.argmax(V[:, 2]))[:10]]
+    film = look_at_camera((-2.2, -4.6, 1.55), (0.0, 0.0, 0.85), 1.6 * 320, 320, 240)
+    pixels = project(film["K"], film["R"], film["t"], clicked)
+    rng = np.random.default_rng(0)
+    rms = [solve_camera(pixels + rng.normal(scale=0.5, size=pixels.shape),
+                        clicked + rng.normal(scale=0.01 * bounding_box_diagonal(V), size=clicked.shape),
+                        (320, 240)).rms_px for _ in range(100)]
+    print(f"RMS over 100 trials: median {np.median(rms):.2f} px, worst {np.max(rms):.2f} px")
+    assert np.max(rms) < 3 * np.median(rms)  # measured 2.6 px median, 4.2 px worst
+
+
 def test_bad_pairs_say_what_to_do():
     x, X, K, R, t = random_case(np.random.default_rng(1), 12)
     with pytest.raises(EStopError, match="at least 6 point pairs; there are 5"):
