@@ -498,7 +498,7 @@ def _dilate(mask, radius):
 
 def silhouette(image, threshold=0.12):
     """Where the figure is: pixels whose colour is further than ``threshold`` (0..1) from the
-    backdrop's (the median colour of the photo's border), small holes filled (a highlight or a
+    backdrop's (the median colour of the photo's border) and not a shadow on it, small holes filled (a highlight or a
     backdrop-coloured patch of paint; larger ones are the backdrop seen through the figure, between
     an arm and the body), specks dropped.
 
@@ -515,6 +515,14 @@ def silhouette(image, threshold=0.12):
     backdrop = np.median(border, axis=0)
     distance = np.linalg.norm(rgb - backdrop, axis=2) / np.sqrt(3.0)
     mask = distance > threshold
+    if mask.any() and backdrop.sum() > 0.3:  # (a black backdrop shows no shadows)
+        # A shadow on the backdrop (on the turntable round the feet) is the backdrop's colour,
+        # darker: its chromaticity is the backdrop's, where the figure's own is further off. A figure
+        # about as grey as the backdrop keeps all it has; dark paint, darker than soft shadows, stays.
+        total = rgb.sum(axis=2)
+        chroma = np.linalg.norm(rgb / np.maximum(total, 1e-6)[..., None] - backdrop / backdrop.sum(), axis=2)
+        ratio = total / backdrop.sum()
+        mask &= ~((chroma < 0.25 * np.median(chroma[mask])) & (ratio > 0.5) & (ratio < 1.0))
     edge = ndimage.binary_dilation(mask, _disk(1)) & ~ndimage.binary_erosion(mask, _disk(1))
     core = (mask & ~edge).astype(np.float32)
     around = ndimage.uniform_filter(distance * core, 7) / np.maximum(ndimage.uniform_filter(core, 7), 1e-6)

@@ -33,6 +33,27 @@ def test_silhouettes_fill_holes_and_drop_specks():
     assert mask[105, 145] and not mask[21, 301]
 
 
+def test_silhouettes_leave_out_shadows_on_the_backdrop_but_keep_dark_paint_and_grey_figures():
+    backdrop = np.array((0.93, 0.94, 0.95))
+    ys, xs = np.mgrid[0:240, 0:320]
+    figure = np.hypot(xs - 160, ys - 100) < 50
+    shadow = (np.hypot((xs - 185) / 70, (ys - 170) / 18) < 1) & ~figure  # soft light: 70-85 % of the backdrop
+    paint = figure & (ys > 120)  # the figure's lower part painted nearly black
+    for clay, grey in (((0.85, 0.45, 0.3), False), (0.65 * backdrop, True)):
+        photo = np.empty((240, 320, 3))
+        photo[:] = backdrop
+        photo[shadow] = backdrop * (0.7 + 0.15 * (xs[shadow] - 115) / 140)[:, None]
+        photo[figure] = clay
+        photo[paint] = (0.08, 0.07, 0.07)
+        mask = silhouette(np.rint(255 * photo).astype(np.uint8), 0.12)
+        kept = mask[figure].mean()
+        print(f"{'grey' if grey else 'clay'} figure: {100 * kept:.2f} % kept, {100 * mask[shadow].mean():.2f} % of "
+              "the shadow taken for figure")
+        assert kept > 0.995 and mask[paint].all()
+        # a figure of the backdrop's own grey: no colour tells its shadow from it, and nothing of it is lost
+        assert mask[shadow].mean() > 0.95 if grey else mask[shadow].mean() < 0.01
+
+
 def test_turntable_pairs_wrap_around_and_link_the_rings():
     pairs = set(turntable_pairs(36, 18))
     assert (0, 17) in pairs and (0, 1) in pairs and (18, 35) in pairs  # the ring closes on itself

@@ -120,7 +120,7 @@ def test_stereo_on_plain_clay_in_a_booth_is_never_worse_than_the_hull():
     print(f"plain clay in the booth: hull {hull:.3f} % F {hull_f:.3f} junk {hull_junk:.2f} %; stereo {stereo:.3f} % "
           f"F {stereo_f:.3f} junk {stereo_junk:.2f} %")
     assert stereo <= 1.02 * hull and stereo_f >= hull_f - 0.01
-    # issue 12: the turntable and the cone under the feet are cut (measured 1.66 % junk, 3 % before)
+    # issue 12: the turntable, the shadows on it and the cone under the feet are no figure (3 % of the area before)
     assert hull_junk <= 2.0 and stereo_junk <= 2.0
 
 
