@@ -142,6 +142,7 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
     steps = _Steps(progress, options.stereo)
     warnings = []
     known_masks = {} if masks is None else {p: np.asarray(m, dtype=bool) for p, m in zip(paths, masks)}
+    given_masks = bool(known_masks)
 
     steps.begin("cameras", "Solving cameras")
     if cameras is not None:
@@ -203,6 +204,8 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
     if min(m.mean() for m in masks) < 1e-4:
         raise EStopError("In some photos nothing stands out from the backdrop: lower the silhouette threshold "
                          "or shoot on a plainer backdrop.")
+    if not given_masks:  # a matte is the truth; separated silhouettes lose pale paint as gaps
+        masks = settle_silhouette_gaps(cams, masks)
 
     steps.begin("hull", "Carving the visual hull")
     grid = figure_grid(cams, masks, options.hull_resolution, options.hull_dissent)
@@ -726,6 +729,70 @@ def hull_field(grid, cams, masks, dissent=0.0, chunk=1 << 20):
     out = np.minimum(out, 10 * grid.spacing)
     _close_box(grid, out, 10 * grid.spacing)
     return out
+
+
+def settle_silhouette_gaps(cams, masks, resolution=128, close=0.02, rays_per_view=4000):
+    """The silhouettes with the gaps that the other photos say are figure filled in.
+
+    A pale patch of paint (or a highlight) can be the backdrop's colour: its silhouette then has a
+    hole or a bay there, and the hull a tunnel through the figure along that photo's rays. A gap
+    between an arm and the body is a hole too, and must stay open. The other photos tell them
+    apart: a see-through gap is empty space that other views see through as well, while behind a
+    patch of paint lies the figure, which the others see as solid from their own directions. So a
+    gap (a hole, or a bay narrower than ``close`` of the photo's diagonal) is filled when most of
+    its rays (two thirds) pass at least two voxels through the hull of the other photos (each
+    photo's own gaps carve only across it, not along another's rays)."""
+    from scipy import ndimage
+
+    grid = figure_grid(cams, masks, resolution)
+    X = grid.points()
+    carved = np.zeros(len(X), dtype=np.int32)   # how many views see each voxel outside their silhouette
+    carver = np.full(len(X), -1, dtype=np.int32)
+    for index, (cam, mask) in enumerate(zip(cams, masks)):
+        outside = _outside_silhouette(cam, mask, X)
+        carved += outside
+        carver[outside] = index
+    settled = []
+    shape = np.array(grid.shape)
+    for index, (cam, mask) in enumerate(zip(cams, masks)):
+        h, w = mask.shape
+        r = max(1.0, close * np.hypot(h, w))
+        grown = ndimage.distance_transform_edt(~np.pad(mask, int(r) + 2)) <= r  # a closing by distances:
+        closed = (ndimage.distance_transform_edt(grown) > r)[int(r) + 2:-int(r) - 2, int(r) + 2:-int(r) - 2]  # fast
+        labels, count = ndimage.label((ndimage.binary_fill_holes(mask) | closed) & ~mask)
+        if not count:
+            settled.append(mask)
+            continue
+        others = (carved == 0) | ((carved == 1) & (carver == index))
+        v, u = np.nonzero(labels)
+        if len(u) > rays_per_view:
+            pick = np.linspace(0, len(u) - 1, rays_per_view).astype(np.int64)
+            u, v = u[pick], v[pick]
+        rays = pixel_rays(cam, u + 0.5, v + 0.5)
+        C = _centre(cam)
+        reach = np.linalg.norm(grid.corners() - C, axis=1)
+        scale = np.linalg.norm(rays, axis=1)
+        inside = np.zeros(len(u), dtype=np.int32)   # half-voxel steps through the others' hull
+        for depth in np.arange(reach.min(), reach.max(), 0.5 * grid.spacing):
+            q = np.rint((C + rays * (depth / scale)[:, None] - grid.origin) / grid.spacing).astype(np.int64)
+            ok = ((q >= 0) & (q < shape)).all(axis=1)
+            hit = np.flatnonzero(ok)
+            inside[hit] += others[q[ok, 0] + shape[0] * (q[ok, 1] + shape[1] * q[ok, 2])]
+        region = labels[v, u]
+        solid = np.bincount(region, inside >= 4, count + 1) / np.maximum(np.bincount(region, None, count + 1), 1)
+        settled.append(mask | np.isin(labels, np.flatnonzero(solid >= 2 / 3)))
+    return settled
+
+
+def _outside_silhouette(cam, mask, X):
+    """Which points ``X`` the camera sees outside its silhouette (points out of its frame: no)."""
+    u, v, z = _project(cam, X)
+    h, w = mask.shape
+    iu, iv = np.rint(u).astype(np.int64), np.rint(v).astype(np.int64)
+    seen = (z > 0) & (iu >= 0) & (iv >= 0) & (iu < w) & (iv < h)
+    outside = np.zeros(len(X), dtype=bool)
+    outside[seen] = ~mask[iv[seen], iu[seen]]
+    return outside
 
 
 def ground_height(grid, hull, cams, masks, up, rays_per_view=1500):

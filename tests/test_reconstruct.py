@@ -315,3 +315,84 @@ def test_a_figure_seen_from_below_too_keeps_its_underside():
     kept = (cut < 0).sum() / (hull < 0).sum()
     print(f"hull voxels kept {100 * kept:.2f} %")
     assert kept > 0.995
+
+
+def _grid_surface(point, n_u, n_v):
+    """A closed surface from a periodic (u, v) parametrisation ``point(u, v)`` (u, v in [0, 2 pi))."""
+    u, v = np.meshgrid(2 * np.pi * np.arange(n_u) / n_u, 2 * np.pi * np.arange(n_v) / n_v, indexing="ij")
+    V = point(u.ravel(), v.ravel())
+    i, j = np.meshgrid(np.arange(n_u), np.arange(n_v), indexing="ij")
+    a, b = i * n_v + j, ((i + 1) % n_u) * n_v + j
+    c, d = ((i + 1) % n_u) * n_v + (j + 1) % n_v, i * n_v + (j + 1) % n_v
+    return V, np.concatenate([np.c_[a.ravel(), b.ravel(), c.ravel()], np.c_[a.ravel(), c.ravel(), d.ravel()]])
+
+
+def _front_faces(V, F, camera):
+    """Per pixel the nearest face a camera sees there (-1: none), by a z-buffer."""
+    h, w = camera["height"], camera["width"]
+    Xc = V @ camera["R"].T + camera["t"]
+    uvw = Xc @ camera["K"].T
+    u, v, z = uvw[:, 0] / uvw[:, 2], uvw[:, 1] / uvw[:, 2], Xc[:, 2]
+    depth, face = np.full((h, w), np.inf), np.full((h, w), -1)
+    for index, (a, b, c) in enumerate(F):
+        pu, pv = u[[a, b, c]], v[[a, b, c]]
+        x0, x1 = max(int(np.ceil(pu.min() - 0.5)), 0), min(int(np.floor(pu.max() - 0.5)), w - 1)
+        y0, y1 = max(int(np.ceil(pv.min() - 0.5)), 0), min(int(np.floor(pv.max() - 0.5)), h - 1)
+        d = (pv[1] - pv[2]) * (pu[0] - pu[2]) + (pu[2] - pu[1]) * (pv[0] - pv[2])
+        if x1 < x0 or y1 < y0 or abs(d) < 1e-12:
+            continue
+        X, Y = np.meshgrid(np.arange(x0, x1 + 1) + 0.5, np.arange(y0, y1 + 1) + 0.5)
+        l0 = ((pv[1] - pv[2]) * (X - pu[2]) + (pu[2] - pu[1]) * (Y - pv[2])) / d
+        l1 = ((pv[2] - pv[0]) * (X - pu[2]) + (pu[0] - pu[2]) * (Y - pv[2])) / d
+        zz = l0 * z[a] + l1 * z[b] + (1 - l0 - l1) * z[c]
+        block = depth[y0:y1 + 1, x0:x1 + 1]
+        nearer = (l0 >= 0) & (l1 >= 0) & (l0 + l1 <= 1) & (zz < block)
+        block[nearer] = zz[nearer]
+        face[y0:y1 + 1, x0:x1 + 1][nearer] = index
+    return face
+
+
+def test_gaps_in_silhouettes_that_other_photos_see_as_solid_are_filled_and_see_through_holes_kept():
+    """A pale patch of paint on a ball, as light as the backdrop, leaves a gap in every silhouette
+    that shows it; a ring standing beside it has a real hole. Filled: the patch's gaps, so the hull
+    has no tunnel through the ball. Kept open: the ring's hole. Next to nothing is added beyond the
+    true silhouettes."""
+    from core.reconstruct import figure_grid, hull_field, settle_silhouette_gaps
+
+    ring_V, ring_F = _grid_surface(lambda u, v: np.c_[(0.35 + 0.12 * np.cos(v)) * np.cos(u) - 0.6,
+                                                      0.12 * np.sin(v), (0.35 + 0.12 * np.cos(v)) * np.sin(u) + 0.5],
+                                   48, 16)
+    ball_V, ball_F = _grid_surface(lambda u, v: np.c_[0.55 + 0.35 * np.sin(v / 2) * np.cos(u),
+                                                      0.35 * np.sin(v / 2) * np.sin(u), 0.45 + 0.35 * np.cos(v / 2)],
+                                   40, 48)
+    V, F = np.vstack([ring_V, ball_V]), np.vstack([ring_F, ball_F + len(ring_V)])
+    centroids = V[F].mean(axis=1)
+    outward = (centroids - [0.55, 0.0, 0.45]) / 0.35
+    pale = (np.arange(len(F)) >= len(ring_F)) & (outward @ np.array([0.0, -0.94, 0.34]) > np.cos(np.radians(20)))
+    cameras = _ring_cameras((15.0, 40.0), target=(0.0, 0.0, 0.45))
+    faces = [_front_faces(V, F, c) for c in cameras]
+    exact = [f >= 0 for f in faces]
+    separated = [(f >= 0) & ~pale[f] for f in faces]  # the patch looks like the backdrop
+    settled = settle_silhouette_gaps(cameras, separated)
+
+    def inside(masks):
+        grid = figure_grid(cameras, masks, 96)
+        points = grid.points()
+        hull = hull_field(grid, cameras, masks) < 0
+        ball = np.linalg.norm(points - [0.55, 0.0, 0.45], axis=1) < 0.3
+        hole = (np.hypot(points[:, 0] + 0.6, points[:, 2] - 0.5) < 0.15) & (np.abs(points[:, 1]) < 0.1)
+        return hull[ball].mean(), hull[hole].mean()
+
+    (ball_exact, hole_exact), (ball_separated, _), (ball_settled, hole_settled) = map(inside, (exact, separated,
+                                                                                               settled))
+    print(f"ball's inside in the hull: exact silhouettes {100 * ball_exact:.1f} %, separated {100 * ball_separated:.1f} "
+          f"%, settled {100 * ball_settled:.1f} %; the ring's hole in the hull {100 * hole_exact:.1f} % -> "
+          f"{100 * hole_settled:.1f} %")
+    assert ball_exact == 1.0 and ball_separated < 0.9   # the patch's gaps tunnel through the ball
+    # measured 27.7 -> 94.5 %: what is left are the views where the patch meets the ball's outline,
+    # a bay whose rays graze the ball's rim, where the other photos' hull is too thin to say
+    assert ball_settled > 0.9
+    assert hole_exact < 0.01 and hole_settled < 0.01   # the ring's hole stays open
+    added = max((s & ~e).sum() / e.sum() for s, e in zip(settled, exact))
+    print(f"added beyond the true silhouette: {100 * added:.2f} % of its area at most")
+    assert added < 0.005
