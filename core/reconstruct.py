@@ -764,11 +764,7 @@ def settle_silhouette_gaps(cams, masks, resolution=128, close=0.02, rays_per_vie
             settled.append(mask)
             continue
         others = (carved == 0) | ((carved == 1) & (carver == index))
-        v, u = np.nonzero(labels)
-        if len(u) > rays_per_view:
-            pick = np.linspace(0, len(u) - 1, rays_per_view).astype(np.int64)
-            u, v = u[pick], v[pick]
-        rays = pixel_rays(cam, u + 0.5, v + 0.5)
+        u, v, rays = _rays_through(cam, labels > 0, rays_per_view)
         C = _centre(cam)
         reach = np.linalg.norm(grid.corners() - C, axis=1)
         scale = np.linalg.norm(rays, axis=1)
@@ -782,6 +778,16 @@ def settle_silhouette_gaps(cams, masks, resolution=128, close=0.02, rays_per_vie
         solid = np.bincount(region, inside >= 4, count + 1) / np.maximum(np.bincount(region, None, count + 1), 1)
         settled.append(mask | np.isin(labels, np.flatnonzero(solid >= 2 / 3)))
     return settled
+
+
+def _rays_through(cam, pixels, most):
+    """Columns, rows and rays of the ``True`` pixels of an image, at most ``most`` of them (evenly
+    picked)."""
+    v, u = np.nonzero(pixels)
+    if len(u) > most:
+        pick = np.linspace(0, len(u) - 1, most).astype(np.int64)
+        u, v = u[pick], v[pick]
+    return u, v, pixel_rays(cam, u + 0.5, v + 0.5)
 
 
 def _outside_silhouette(cam, mask, X):
@@ -812,11 +818,7 @@ def ground_height(grid, hull, cams, masks, up, rays_per_view=1500):
     for index, (cam, mask) in enumerate(zip(cams, masks)):
         edge = mask & ~binary_erosion(mask)
         edge[:2], edge[-2:], edge[:, :2], edge[:, -2:] = False, False, False, False  # the frame is no rim
-        v, u = np.nonzero(edge)
-        if len(u) > rays_per_view:
-            pick = np.linspace(0, len(u) - 1, rays_per_view).astype(np.int64)
-            u, v = u[pick], v[pick]
-        rays = pixel_rays(cam, u + 0.5, v + 0.5)
+        _, _, rays = _rays_through(cam, edge, rays_per_view)
         C = _centre(cam)
         depth = _hull_entry(C, rays, grid, hull)
         hit = np.isfinite(depth)
