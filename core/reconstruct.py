@@ -204,8 +204,8 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
     if min(m.mean() for m in masks) < 1e-4:
         raise EStopError("In some photos nothing stands out from the backdrop: lower the silhouette threshold "
                          "or shoot on a plainer backdrop.")
-    if not given_masks:  # a matte is the truth; separated silhouettes lose pale paint as gaps
-        masks = settle_silhouette_gaps(cams, masks)
+    if not given_masks:  # a matte is the truth; separated silhouettes lose pale paint as holes
+        masks = settle_silhouette_holes(cams, masks)
 
     steps.begin("hull", "Carving the visual hull")
     grid = figure_grid(cams, masks, options.hull_resolution, options.hull_dissent)
@@ -731,17 +731,18 @@ def hull_field(grid, cams, masks, dissent=0.0, chunk=1 << 20):
     return out
 
 
-def settle_silhouette_gaps(cams, masks, resolution=128, close=0.02, rays_per_view=4000):
-    """The silhouettes with the gaps that the other photos say are figure filled in.
+def settle_silhouette_holes(cams, masks, resolution=128, rays_per_view=4000):
+    """The silhouettes with the holes that the other photos say are figure filled in.
 
-    A pale patch of paint (or a highlight) can be the backdrop's colour: its silhouette then has a
-    hole or a bay there, and the hull a tunnel through the figure along that photo's rays. A gap
-    between an arm and the body is a hole too, and must stay open. The other photos tell them
-    apart: a see-through gap is empty space that other views see through as well, while behind a
-    patch of paint lies the figure, which the others see as solid from their own directions. So a
-    gap (a hole, or a bay narrower than ``close`` of the photo's diagonal) is filled when most of
-    its rays (two thirds) pass at least two voxels through the hull of the other photos (each
-    photo's own gaps carve only across it, not along another's rays)."""
+    A pale patch of paint (or a highlight, a dark crevice on a black backdrop) can be the
+    backdrop's colour: its silhouette then has a hole there, and the hull a tunnel through the
+    figure along that photo's rays. A gap between an arm and the body is a hole too, and must stay
+    open. The other photos tell them apart: a see-through gap is empty space that other views see
+    through as well, while behind a patch of paint lies the figure, which the others see as solid
+    from their own directions. So a hole is filled when most of its rays (two thirds) pass at
+    least two voxels through the hull of the other photos (each photo's own holes carve only across
+    it, not along another's rays). Bays (the same gaps open to the outline) are left: with 16
+    photos, filling those narrower than 2 % of the diagonal added junk on the turntable."""
     from scipy import ndimage
 
     grid = figure_grid(cams, masks, resolution)
@@ -755,11 +756,7 @@ def settle_silhouette_gaps(cams, masks, resolution=128, close=0.02, rays_per_vie
     settled = []
     shape = np.array(grid.shape)
     for index, (cam, mask) in enumerate(zip(cams, masks)):
-        h, w = mask.shape
-        r = max(1.0, close * np.hypot(h, w))
-        grown = ndimage.distance_transform_edt(~np.pad(mask, int(r) + 2)) <= r  # a closing by distances:
-        closed = (ndimage.distance_transform_edt(grown) > r)[int(r) + 2:-int(r) - 2, int(r) + 2:-int(r) - 2]  # fast
-        labels, count = ndimage.label((ndimage.binary_fill_holes(mask) | closed) & ~mask)
+        labels, count = ndimage.label(ndimage.binary_fill_holes(mask) & ~mask)
         if not count:
             settled.append(mask)
             continue

@@ -352,12 +352,12 @@ def _front_faces(V, F, camera):
     return face
 
 
-def test_gaps_in_silhouettes_that_other_photos_see_as_solid_are_filled_and_see_through_holes_kept():
-    """A pale patch of paint on a ball, as light as the backdrop, leaves a gap in every silhouette
-    that shows it; a ring standing beside it has a real hole. Filled: the patch's gaps, so the hull
-    has no tunnel through the ball. Kept open: the ring's hole. Next to nothing is added beyond the
-    true silhouettes."""
-    from core.reconstruct import figure_grid, hull_field, settle_silhouette_gaps
+def test_holes_in_silhouettes_that_other_photos_see_as_solid_are_filled_and_see_through_holes_kept():
+    """A pale patch of paint on a ball, as light as the backdrop, leaves a hole in every silhouette
+    that shows it; a ring standing beside it has a real hole. Filled: the patch's holes, so the hull
+    has no tunnel through the ball. Kept open: the ring's hole. Nothing is added beyond the true
+    silhouettes."""
+    from core.reconstruct import figure_grid, hull_field, settle_silhouette_holes
 
     ring_V, ring_F = _grid_surface(lambda u, v: np.c_[(0.35 + 0.12 * np.cos(v)) * np.cos(u) - 0.6,
                                                       0.12 * np.sin(v), (0.35 + 0.12 * np.cos(v)) * np.sin(u) + 0.5],
@@ -373,7 +373,7 @@ def test_gaps_in_silhouettes_that_other_photos_see_as_solid_are_filled_and_see_t
     faces = [_front_faces(V, F, c) for c in cameras]
     exact = [f >= 0 for f in faces]
     separated = [(f >= 0) & ~pale[f] for f in faces]  # the patch looks like the backdrop
-    settled = settle_silhouette_gaps(cameras, separated)
+    settled = settle_silhouette_holes(cameras, separated)
 
     def inside(masks):
         grid = figure_grid(cameras, masks, 96)
@@ -388,9 +388,9 @@ def test_gaps_in_silhouettes_that_other_photos_see_as_solid_are_filled_and_see_t
     print(f"ball's inside in the hull: exact silhouettes {100 * ball_exact:.1f} %, separated {100 * ball_separated:.1f} "
           f"%, settled {100 * ball_settled:.1f} %; the ring's hole in the hull {100 * hole_exact:.1f} % -> "
           f"{100 * hole_settled:.1f} %")
-    assert ball_exact == 1.0 and ball_separated < 0.9   # the patch's gaps tunnel through the ball
-    # measured 27.7 -> 94.5 %: what is left are the views where the patch meets the ball's outline,
-    # a bay whose rays graze the ball's rim, where the other photos' hull is too thin to say
+    assert ball_exact == 1.0 and ball_separated < 0.9   # the patch's holes tunnel through the ball
+    # measured 27.7 -> 93.7 %: what is left are the views where the patch meets the ball's outline,
+    # a bay open to the backdrop, which is left as it is
     assert ball_settled > 0.9
     assert hole_exact < 0.01 and hole_settled < 0.01   # the ring's hole stays open
     added = max((s & ~e).sum() / e.sum() for s, e in zip(settled, exact))
