@@ -352,6 +352,7 @@ def _front_faces(V, F, camera):
     return face
 
 
+@pytest.mark.one_line
 def test_holes_in_silhouettes_that_other_photos_see_as_solid_are_filled_and_see_through_holes_kept():
     """A pale patch of paint on a ball, as light as the backdrop, leaves a hole in every silhouette
     that shows it; a ring standing beside it has a real hole. Filled: the patch's holes, so the hull
