@@ -501,9 +501,9 @@ def _dilate(mask, radius):
 
 def silhouette(image, threshold=0.12):
     """Where the figure is: pixels whose colour is further than ``threshold`` (0..1) from the
-    backdrop's (the median colour of the photo's border) and not a shadow on it, small holes filled (a highlight or a
-    backdrop-coloured patch of paint; larger ones are the backdrop seen through the figure, between
-    an arm and the body), specks dropped.
+    backdrop's (the median colour of the photo's border) and not a shadow on it, small holes
+    filled (a highlight or a backdrop-coloured patch of paint; larger ones are the backdrop seen
+    through the figure, between an arm and the body), specks dropped.
 
     An edge pixel is half figure when its distance is half the figure's there, whatever the
     threshold: so along the outline each pixel is cut at half the mean distance of the figure
@@ -750,7 +750,7 @@ def settle_silhouette_holes(cams, masks, resolution=128, rays_per_view=4000):
     carved = np.zeros(len(X), dtype=np.int32)   # how many views see each voxel outside their silhouette
     carver = np.full(len(X), -1, dtype=np.int32)
     for index, (cam, mask) in enumerate(zip(cams, masks)):
-        outside = _outside_silhouette(cam, mask, X)
+        outside = _depth_at(cam, (~mask).astype(np.float32), X, 1)[0] == 1  # out of the frame: NaN, no say
         carved += outside
         carver[outside] = index
     settled = []
@@ -785,17 +785,6 @@ def _rays_through(cam, pixels, most):
         pick = np.linspace(0, len(u) - 1, most).astype(np.int64)
         u, v = u[pick], v[pick]
     return u, v, pixel_rays(cam, u + 0.5, v + 0.5)
-
-
-def _outside_silhouette(cam, mask, X):
-    """Which points ``X`` the camera sees outside its silhouette (points out of its frame: no)."""
-    u, v, z = _project(cam, X)
-    h, w = mask.shape
-    iu, iv = np.rint(u).astype(np.int64), np.rint(v).astype(np.int64)
-    seen = (z > 0) & (iu >= 0) & (iv >= 0) & (iu < w) & (iv < h)
-    outside = np.zeros(len(X), dtype=bool)
-    outside[seen] = ~mask[iv[seen], iu[seen]]
-    return outside
 
 
 def ground_height(grid, hull, cams, masks, up, rays_per_view=1500):
