@@ -191,28 +191,51 @@ def compare_surfaces(vertices, faces, true_vertices, true_faces, threshold, samp
 
 def mesh_mask(vertices, faces, camera):
     """Pixels a mesh covers in a camera (dict K, R, t, width, height; x_cam = R X + t): its
-    triangles filled. A loop over the triangles, each within its own box: meant for cleaned
-    meshes of a few thousand faces."""
-    V, F = np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64)
+    triangles filled."""
+    mask = np.zeros((int(camera["height"]), int(camera["width"])), dtype=bool)
+    for _, row, col, _ in covered_pixels(vertices, faces, camera):
+        mask[row, col] = True
+    return mask
+
+
+def covered_pixels(vertices, faces, camera, chunk=1 << 22):
+    """The pixels whose centres each triangle covers in a camera, for all triangles at once (each
+    tested within its own box, at most ``chunk`` box pixels per pass): yields ``(face, row, col,
+    weights)`` arrays, one entry per covered pixel, ``weights`` its barycentric coordinates in the
+    face (N, 3), to interpolate a depth."""
+    V, F = np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64).reshape(-1, 3)
     h, w = int(camera["height"]), int(camera["width"])
     Xc = V @ np.asarray(camera["R"]).T + np.asarray(camera["t"])
     uvw = Xc @ np.asarray(camera["K"]).T
     u, v = uvw[:, 0] / uvw[:, 2], uvw[:, 1] / uvw[:, 2]
-    mask = np.zeros((h, w), dtype=bool)
-    for a, b, c in F:
-        pu, pv = u[[a, b, c]], v[[a, b, c]]
-        x0, x1 = max(int(np.ceil(pu.min() - 0.5)), 0), min(int(np.floor(pu.max() - 0.5)), w - 1)
-        y0, y1 = max(int(np.ceil(pv.min() - 0.5)), 0), min(int(np.floor(pv.max() - 0.5)), h - 1)
-        if x1 < x0 or y1 < y0:
-            continue
-        d = (pv[1] - pv[2]) * (pu[0] - pu[2]) + (pu[2] - pu[1]) * (pv[0] - pv[2])
-        if abs(d) < 1e-12:
-            continue
-        X, Y = np.meshgrid(np.arange(x0, x1 + 1) + 0.5, np.arange(y0, y1 + 1) + 0.5)  # pixel centres
-        l0 = ((pv[1] - pv[2]) * (X - pu[2]) + (pu[2] - pu[1]) * (Y - pv[2])) / d
-        l1 = ((pv[2] - pv[0]) * (X - pu[2]) + (pu[0] - pu[2]) * (Y - pv[2])) / d
-        mask[y0:y1 + 1, x0:x1 + 1] |= (l0 >= 0) & (l1 >= 0) & (l0 + l1 <= 1)
-    return mask
+    pu, pv = u[F], v[F]
+    with np.errstate(invalid="ignore"):  # a vertex at the camera's centre: its box is empty
+        x0 = np.maximum(np.ceil(pu.min(axis=1) - 0.5), 0)
+        x1 = np.minimum(np.floor(pu.max(axis=1) - 0.5), w - 1)
+        y0 = np.maximum(np.ceil(pv.min(axis=1) - 0.5), 0)
+        y1 = np.minimum(np.floor(pv.max(axis=1) - 0.5), h - 1)
+        d = (pv[:, 1] - pv[:, 2]) * (pu[:, 0] - pu[:, 2]) + (pu[:, 2] - pu[:, 1]) * (pv[:, 0] - pv[:, 2])
+        keep = np.flatnonzero((x1 >= x0) & (y1 >= y0) & (np.abs(d) >= 1e-12))
+    x0, y0 = x0[keep].astype(np.int64), y0[keep].astype(np.int64)
+    width = x1[keep].astype(np.int64) - x0 + 1
+    boxes = width * (y1[keep].astype(np.int64) - y0 + 1)
+    pu, pv, d = pu[keep], pv[keep], d[keep]
+    ends = np.cumsum(boxes)
+    first = 0
+    while first < len(keep):
+        last = max(int(np.searchsorted(ends, ends[first] - boxes[first] + chunk, side="right")), first + 1)
+        n = boxes[first:last]
+        face = np.repeat(np.arange(first, last), n)
+        row, col = np.divmod(np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n), width[face])
+        col, row = x0[face] + col, y0[face] + row
+        X, Y = col + 0.5, row + 0.5  # pixel centres
+        a, b = pu[face], pv[face]
+        l0 = ((b[:, 1] - b[:, 2]) * (X - a[:, 2]) + (a[:, 2] - a[:, 1]) * (Y - b[:, 2])) / d[face]
+        l1 = ((b[:, 2] - b[:, 0]) * (X - a[:, 2]) + (a[:, 0] - a[:, 2]) * (Y - b[:, 2])) / d[face]
+        inside = (l0 >= 0) & (l1 >= 0) & (l0 + l1 <= 1)
+        l0, l1 = l0[inside], l1[inside]
+        yield keep[face[inside]], row[inside], col[inside], np.stack([l0, l1, 1 - l0 - l1], axis=1)
+        first = last
 
 
 def mask_iou(a, b):

@@ -329,27 +329,17 @@ def _grid_surface(point, n_u, n_v):
 
 def _front_faces(V, F, camera):
     """Per pixel the nearest face a camera sees there (-1: none), by a z-buffer."""
-    h, w = camera["height"], camera["width"]
-    Xc = V @ camera["R"].T + camera["t"]
-    uvw = Xc @ camera["K"].T
-    u, v, z = uvw[:, 0] / uvw[:, 2], uvw[:, 1] / uvw[:, 2], Xc[:, 2]
-    depth, face = np.full((h, w), np.inf), np.full((h, w), -1)
-    for index, (a, b, c) in enumerate(F):
-        pu, pv = u[[a, b, c]], v[[a, b, c]]
-        x0, x1 = max(int(np.ceil(pu.min() - 0.5)), 0), min(int(np.floor(pu.max() - 0.5)), w - 1)
-        y0, y1 = max(int(np.ceil(pv.min() - 0.5)), 0), min(int(np.floor(pv.max() - 0.5)), h - 1)
-        d = (pv[1] - pv[2]) * (pu[0] - pu[2]) + (pu[2] - pu[1]) * (pv[0] - pv[2])
-        if x1 < x0 or y1 < y0 or abs(d) < 1e-12:
-            continue
-        X, Y = np.meshgrid(np.arange(x0, x1 + 1) + 0.5, np.arange(y0, y1 + 1) + 0.5)
-        l0 = ((pv[1] - pv[2]) * (X - pu[2]) + (pu[2] - pu[1]) * (Y - pv[2])) / d
-        l1 = ((pv[2] - pv[0]) * (X - pu[2]) + (pu[0] - pu[2]) * (Y - pv[2])) / d
-        zz = l0 * z[a] + l1 * z[b] + (1 - l0 - l1) * z[c]
-        block = depth[y0:y1 + 1, x0:x1 + 1]
-        nearer = (l0 >= 0) & (l1 >= 0) & (l0 + l1 <= 1) & (zz < block)
-        block[nearer] = zz[nearer]
-        face[y0:y1 + 1, x0:x1 + 1][nearer] = index
-    return face
+    from core.metrics import covered_pixels
+
+    z = V @ camera["R"][2] + camera["t"][2]
+    depth = np.full(camera["height"] * camera["width"], np.inf)
+    face = np.full(len(depth), -1)
+    for faces, row, col, weights in covered_pixels(V, F, camera):
+        pixel, zz = row * camera["width"] + col, np.einsum("nk,nk->n", weights, z[F[faces]])
+        np.minimum.at(depth, pixel, zz)
+        nearest = zz == depth[pixel]
+        face[pixel[nearest]] = faces[nearest]
+    return face.reshape(camera["height"], camera["width"])
 
 
 @pytest.mark.one_line
