@@ -1,5 +1,7 @@
 """The key-pose photo operators: importing photos, previewing silhouettes, reconstructing, cleaning."""
 
+import pathlib
+
 import bpy
 import igl
 import numpy as np
@@ -62,10 +64,15 @@ def test_a_pose_from_the_same_booth_needs_that_pose_reconstructed_first(tmp_path
     assert len(bpy.data.objects) == objects and "EStop Cameras Pose B" not in bpy.data.collections
 
 
-def test_photos_to_a_clean_coloured_key_pose(clay_photos):
+def test_photos_to_a_clean_coloured_key_pose(clay_photos, tmp_path):
     V, F, cameras, folder, calibration = clay_photos
+    # every third photo (6 per ring): the operators' path is what this checks, and a third of the
+    # photos reconstructs in a third of the time (the calibration's other cameras are not used)
+    cameras = cameras[::3]
+    for camera in cameras:
+        (tmp_path / pathlib.Path(camera["path"]).name).symlink_to(camera["path"])
     state = bpy.context.scene.estopmotion
-    bpy.ops.estopmotion.import_photos(directory=str(folder), name="Jump", capture_mode='CALIBRATED',
+    bpy.ops.estopmotion.import_photos(directory=str(tmp_path), name="Jump", capture_mode='CALIBRATED',
                                       calibration_file=str(calibration))
     bpy.ops.estopmotion.preview_silhouette(photo=3)
     preview = bpy.data.images["EStop silhouette"]
@@ -77,7 +84,7 @@ def test_photos_to_a_clean_coloured_key_pose(clay_photos):
     assert obj.data.color_attributes.get("EStop photo colours") is not None
     assert obj.data.materials[0].name == "EStop photo colours"
     assert len(bpy.data.collections["EStop Cameras Jump"].objects) == len(cameras)
-    assert "36/36 photos with cameras" in state.last_reconstruction
+    assert f"{len(cameras)}/{len(cameras)} photos with cameras" in state.last_reconstruction
     colours = np.empty(len(obj.data.vertices) * 4, dtype=np.float32)
     obj.data.color_attributes["EStop photo colours"].data.foreach_get("color", colours)
     # the attribute holds linear colours, as the rendered figure's did: compare with the nearest true vertex

@@ -100,23 +100,29 @@ def test_a_baked_texture_keeps_the_paint_that_vertex_colours_blur(clay_photos):
     assert texture_error < 0.6 * vertex_error and texture_error < 0.03
 
 
-@pytest.mark.one_line
-def test_stereo_on_plain_clay_in_a_booth_is_never_worse_than_the_hull():
-    """A figure of one clay colour on a turntable in a white booth (Cycles): its shading alone
-    matches at many depths, which the plane sweep once took for hollows (stereo 0.87 % against the
-    hull's 0.31 %, most of the mesh carved inside the figure)."""
-    from bench_recon import score_figure
+@pytest.fixture(scope="module")
+def booth_biped():
+    """A figure of one clay colour on a turntable in a white booth (Cycles, 16 photos at 480x360),
+    and its hull from the true cameras: (V, F, cameras, hull)."""
     from booth_scene import booth_photos
     from core.procedural import clay_figure
 
     V, F, colours = clay_figure("biped", "plain", seed=0)
     cameras = booth_photos(V, F, colours, 480, 360, rings=((15.0, 8), (40.0, 8)), samples=12)
-    paths = [c["path"] for c in cameras]
-    scores = {}
-    for stereo in (False, True):
-        result = reconstruct(paths, cameras, ReconstructionOptions(mode="CALIBRATED", stereo=stereo))
-        scores[stereo] = score_figure(result.vertices, result.faces, V, F)
-    (hull, hull_f, hull_junk), (stereo, stereo_f, stereo_junk) = scores[False], scores[True]
+    hull = reconstruct([c["path"] for c in cameras], cameras, ReconstructionOptions(mode="CALIBRATED", stereo=False))
+    return V, F, cameras, hull
+
+
+@pytest.mark.one_line
+def test_stereo_on_plain_clay_in_a_booth_is_never_worse_than_the_hull(booth_biped):
+    """Plain clay's shading alone matches at many depths, which the plane sweep once took for
+    hollows (stereo 0.87 % against the hull's 0.31 %, most of the mesh carved inside the figure)."""
+    from bench_recon import score_figure
+
+    V, F, cameras, hull_result = booth_biped
+    stereo_result = reconstruct([c["path"] for c in cameras], cameras, ReconstructionOptions(mode="CALIBRATED"))
+    hull, hull_f, hull_junk = score_figure(hull_result.vertices, hull_result.faces, V, F)
+    stereo, stereo_f, stereo_junk = score_figure(stereo_result.vertices, stereo_result.faces, V, F)
     print(f"plain clay in the booth: hull {hull:.3f} % F {hull_f:.3f} junk {hull_junk:.2f} %; stereo {stereo:.3f} % "
           f"F {stereo_f:.3f} junk {stereo_junk:.2f} %")
     assert stereo <= 1.02 * hull and stereo_f >= hull_f - 0.01
@@ -125,18 +131,14 @@ def test_stereo_on_plain_clay_in_a_booth_is_never_worse_than_the_hull():
 
 
 @pytest.mark.one_line
-def test_turntable_cameras_of_plain_clay_come_from_the_steps_and_the_silhouettes():
-    """The booth's plain figure (the photos of the test above): SIFT finds too little on it, so
-    Turntable mode fits rings of equal steps to the silhouettes; the hull from those cameras is
-    scored in the truth's frame (the photos fix it only up to a similarity)."""
+def test_turntable_cameras_of_plain_clay_come_from_the_steps_and_the_silhouettes(booth_biped):
+    """The booth's plain figure: SIFT finds too little on it, so Turntable mode fits rings of equal
+    steps to the silhouettes; the hull from those cameras is scored in the truth's frame (the photos
+    fix it only up to a similarity)."""
     from bench_recon import into_truth_frame, score_figure
-    from booth_scene import booth_photos
-    from core.procedural import clay_figure
 
-    V, F, colours = clay_figure("biped", "plain", seed=0)
-    cameras = booth_photos(V, F, colours, 480, 360, rings=((15.0, 8), (40.0, 8)), samples=12)
+    V, F, cameras, given = booth_biped
     paths = [c["path"] for c in cameras]
-    given = reconstruct(paths, cameras, ReconstructionOptions(mode="CALIBRATED", stereo=False))
     result = reconstruct(paths, None, ReconstructionOptions(mode="TURNTABLE", photos_per_turn=8, stereo=False))
     assert result.registered == len(paths) and any("turntable's equal steps" in w for w in result.warnings)
     assert not any("unreliable" in w for w in result.warnings)
