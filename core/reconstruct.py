@@ -178,7 +178,9 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
             warnings.append(f"Too few features matched between the photos ({solved} of {len(paths)} cameras "
                             "solved from them): the cameras come from the turntable's equal steps, fitted to the silhouettes "
                             f"({100 * fit.coherence:.0f} % of the silhouettes explained).")
-            if fit.coherence < 0.85:  # right rings explain 90 % and more at the fit's coarse hull
+            # right rings explain 98 % and more at the fit's coarse hull (six booth figures); photos out of
+            # order or in rings of the wrong size, 84 %
+            if fit.coherence < 0.9:
                 warnings.append("The silhouettes fit no turntable ring well, so these cameras are unreliable: check "
                                 "the silhouettes (eye button; a figure close to the backdrop's colour loses parts) "
                                 "and the photos per turn, or give a calibration.")
@@ -569,7 +571,7 @@ class VoxelGrid:
     def sample(self, values, X):
         """Trilinear lookup of a field given per voxel (flat, x fastest) at points ``X``; outside the
         grid, the nearest face's value (map_coordinates' order 1, mode 'nearest', by plain gathers:
-        several times faster, and the turntable fit calls it thousands of times)."""
+        several times faster)."""
         shape = np.array(self.shape)
         if (shape < 2).any():
             from scipy.ndimage import map_coordinates

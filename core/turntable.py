@@ -11,6 +11,7 @@ ones the hull shrinks and rays miss it. The first ring fixes the frame: the axis
 """
 
 import os
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,7 +22,7 @@ from .errors import EStopError
 @dataclass
 class TurntableFit:
     cameras: list        # dicts K, R, t, width, height, in photo order
-    coherence: float     # share of silhouette pixels whose rays meet the hull (1: all explained)
+    coherence: float     # how well the hull explains the silhouette pixels (1: every pixel's ray meets it)
     elevations: list     # degrees, per ring
     focal_px: float
     direction: int       # +1: the figure turns clockwise seen from above (the cameras anticlockwise)
@@ -49,41 +50,95 @@ def ring_of_cameras(count, elevation, distance, height, start, direction, focal_
 
 
 class _Coherence:
-    """Silhouette coherence of candidate cameras: a coarse hull on a box about the origin, and the
-    share of sampled silhouette pixels (the same ones for every candidate) whose rays meet it."""
+    """Silhouette coherence of candidate cameras: a coarse hull on a box about the origin, and how
+    well it explains sampled silhouette pixels (the same ones for every candidate). A pixel's ray
+    scores 1 where it meets the hull and falls off to 0 over two voxels outside it: a hit count
+    moves in steps as the cameras move and stalls the simplex search. On six booth figures (16
+    photos, no EXIF) the camera centres came out 0.46 % of the diagonal off at the median, 2.6 %
+    at worst (the painted figure), against 0.57 % and 5.1 % by hit count.
 
-    def __init__(self, masks, rays=300, voxels=40, seed=0):
+    The box is sized from the first camera (the first ring's fixes the frame), so a camera that
+    stays put from one candidate to the next (the rings already fitted) keeps its share of the hull
+    and its rays' samples: those are cached, and fitting a ring costs only that ring's views."""
+
+    def __init__(self, masks, rays=300, voxels=40, samples=72, seed=0, cached_views=96):
         from .reconstruct import _signed_pixel_distance
 
         rng = np.random.default_rng(seed)
-        self.masks = masks
         self.distances = [_signed_pixel_distance(m) for m in masks]
         self.pixels = []
         for mask in masks:
             rows, cols = np.nonzero(mask)
             pick = rng.integers(0, len(rows), rays)
             self.pixels.append(np.stack([cols[pick] + 0.5, rows[pick] + 0.5], axis=1))
-        self.voxels = voxels
+        self.voxels, self.samples = voxels, samples
+        self._views, self._cached_views = OrderedDict(), cached_views
+        self._points = (None, None)
+        n = voxels
+        self._corners = np.array([dx + n * (dy + n * dz) for dz in (0, 1) for dy in (0, 1) for dx in (0, 1)])
+
+    def _view(self, i, cam, half, spacing, points):
+        """Photo ``i``'s share of the hull (its silhouette distance in world units, -inf where it
+        does not see) and its rays' samples across the box (trilinear corners and weights)."""
+        from .reconstruct import _bilinear_inside, _centre, _project, pixel_rays
+
+        key = (i, cam["K"].tobytes(), cam["R"].tobytes(), cam["t"].tobytes(), half)
+        view = self._views.get(key)
+        if view is not None:
+            self._views.move_to_end(key)
+            return view
+        u, v, z = _project(cam, points)
+        distance = self.distances[i]
+        h, w = distance.shape
+        seen = (z > 0) & (u >= 0) & (v >= 0) & (u <= w - 1) & (v <= h - 1)
+        share = np.full(len(points), -np.inf, dtype=np.float32)
+        share[seen] = _bilinear_inside(distance, u[seen], v[seen]) * z[seen] / cam["K"][0, 0]
+        centre = _centre(cam)
+        rays = pixel_rays(cam, self.pixels[i][:, 0], self.pixels[i][:, 1])
+        with np.errstate(divide="ignore", invalid="ignore"):  # each ray's stretch inside the box
+            a, b = (-half - centre) / rays, (half - centre) / rays
+        near = np.nanmax(np.minimum(a, b), axis=1).clip(0.0)
+        far = np.nanmin(np.maximum(a, b), axis=1)
+        misses = ~(far > near)
+        far[misses] = near[misses]
+        steps = (np.arange(self.samples) + 0.5) / self.samples
+        X = centre + rays[:, None, :] * (near[:, None] + (far - near)[:, None] * steps)[..., None]
+        q = np.clip((X.reshape(-1, 3) + half) / spacing, 0.0, self.voxels - 1)
+        corner = np.minimum(q.astype(np.int64), self.voxels - 2)
+        f = (q - corner).astype(np.float32)
+        fx, fy, fz = (np.stack([1 - f[:, k], f[:, k]], axis=1) for k in range(3))
+        weights = (fz[:, :, None, None] * fy[:, None, :, None] * fx[:, None, None, :]).reshape(-1, 8)
+        index = corner[:, 0] + self.voxels * (corner[:, 1] + self.voxels * corner[:, 2])
+        view = (share, seen, index[:, None] + self._corners, weights, misses)
+        self._views[key] = view
+        if len(self._views) > self._cached_views:
+            self._views.popitem(last=False)
+        return view
 
     def __call__(self, cameras, views):
-        from .reconstruct import VoxelGrid, _centre, _hull_values, pixel_rays
+        from .reconstruct import VoxelGrid, _centre
 
-        views = list(views)
         cams = [cameras[i] for i in views]
-        reach = max(np.linalg.norm(_centre(c)) for c in cams)
-        half = reach * 0.5 * max(cams[0]["width"], cams[0]["height"]) / min(c["K"][0, 0] for c in cams)
+        first = cams[0]
+        half = float(np.linalg.norm(_centre(first)) * 0.5 * max(first["width"], first["height"]) / first["K"][0, 0])
         spacing = 2 * half / (self.voxels - 1)
-        grid = VoxelGrid(np.full(3, -half), spacing, (self.voxels,) * 3)
-        hull = _hull_values(grid.points(), cams, [self.distances[i] for i in views])
+        if self._points[0] != half:
+            self._points = (half, VoxelGrid(np.full(3, -half), spacing, (self.voxels,) * 3).points())
+        points = self._points[1]
+        shares = [self._view(i, cam, half, spacing, points) for i, cam in zip(views, cams)]
+        hull = np.max([s[0] for s in shares], axis=0)
+        hull[np.sum([s[1] for s in shares], axis=0) < 2] = np.inf  # as the hull: two views at least
         hull = np.minimum(hull, 10 * spacing)
-        depths = np.linspace(0.0, reach + 2 * half, 96)[1:]
-        hits = []
-        for i, cam in zip(views, cams):
-            rays = pixel_rays(cam, self.pixels[i][:, 0], self.pixels[i][:, 1])
-            X = _centre(cam) + rays[:, None, :] * depths[None, :, None]
-            inside = grid.sample(hull, X.reshape(-1, 3)).reshape(len(rays), -1) < 0
-            hits.append(inside.any(axis=1).mean())
-        return float(np.mean(hits))
+        scores = []
+        for _, _, index, weights, misses in shares:
+            least = (hull[index] * weights).sum(axis=1).reshape(len(misses), -1).min(axis=1)
+            least[misses] = np.inf
+            scores.append(np.clip(1.0 - least / (2 * spacing), 0.0, 1.0).mean())
+        return float(np.mean(scores))
+
+
+ELEVATIONS = (-20.0, 85.0)  # degrees: the camera heights a booth's rings can have
+FOCALS = (0.5, 6.0)  # focal lengths in photo widths: from a wide phone lens to a long telephoto
 
 
 def turntable_cameras(masks, photos_per_turn, focal_px=None, progress=None):
@@ -118,7 +173,15 @@ def turntable_cameras(masks, photos_per_turn, focal_px=None, progress=None):
     check(0.3)
     _, e0, f0, direction = max(trials)
 
+    # outside what a booth can be the silhouettes may still agree, vacuously: a lens of a few pixels'
+    # focal length sees everything from everywhere (photos in the wrong order fitted one that way)
+    def plausible(elevation, focal=None, distance=1.0, height=0.0):
+        return (ELEVATIONS[0] <= elevation <= ELEVATIONS[1] and 1 / 3 <= distance <= 3 and abs(height) <= 1
+                and (focal is None or FOCALS[0] <= focal / width <= FOCALS[1]))
+
     def cost_first(x):
+        if not plausible(x[0], f0 * np.exp(x[1])):
+            return 0.0
         return -score(first_ring(x[0], f0 * np.exp(x[1]), direction), first)
 
     found = minimize(cost_first, [e0, 0.0], method="Nelder-Mead",
@@ -135,7 +198,7 @@ def turntable_cameras(masks, photos_per_turn, focal_px=None, progress=None):
             return ring_of_cameras(per_turn, x[0], np.exp(x[1]), x[2], x[3], direction, focal, width, height)
 
         def cost(x):
-            return -score(cameras + ring_r(x), views)
+            return -score(cameras + ring_r(x), views) if plausible(x[0], distance=np.exp(x[1]), height=x[2]) else 0.0
 
         starts = [[e, 0.0, 0.0, a] for e in range(0, 81, 10) for a in (0.0, np.pi / per_turn)]
         best = min(starts, key=cost)

@@ -387,3 +387,28 @@ def test_holes_in_silhouettes_that_other_photos_see_as_solid_are_filled_and_see_
     added = max((s & ~e).sum() / e.sum() for s, e in zip(settled, exact))
     print(f"added beyond the true silhouette: {100 * added:.2f} % of its area at most")
     assert added < 0.005
+
+
+def test_turntable_coherence_peaks_at_the_true_rings_and_its_cache_changes_nothing():
+    """The turntable fit's objective, on a figure's exact silhouettes from two rings of 8: highest
+    at the true cameras, lower for a second ring a little off in each of its unknowns; a score
+    from cached views is the score of the same cameras computed afresh."""
+    from core.metrics import mesh_mask
+    from core.procedural import clay_figure
+    from core.turntable import _Coherence, ring_of_cameras
+
+    V, F, _ = clay_figure("quadruped", "plain", seed=3)
+    V = (V - [0.0, 0.0, 0.5 * V[:, 2].max()]) / (3.0 * np.ptp(V, axis=0).max())  # in the fit's frame: rings at 1
+
+    def rings(elevation=40.0, distance=1.0, height=0.0, start=0.0):
+        return (ring_of_cameras(8, 15.0, 1.0, 0.0, 0.0, 1, 600.0, 320, 240) +
+                ring_of_cameras(8, elevation, distance, height, start, 1, 600.0, 320, 240))
+
+    truth = rings()
+    score = _Coherence([mesh_mask(V, F, c) for c in truth])
+    best = score(truth, range(16))
+    assert best > 0.98  # a coarse hull (40 voxels) still explains nearly every silhouette pixel
+    for off in (dict(elevation=35.0), dict(distance=1.1), dict(height=0.03), dict(start=0.1)):
+        assert score(rings(**off), range(16)) < best - 1e-3, off
+    again = rings(height=0.01)  # its first ring's views come from the cache, its second's are new
+    assert score(again, range(16)) == _Coherence([mesh_mask(V, F, c) for c in truth])(again, range(16))
