@@ -178,9 +178,7 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
             warnings.append(f"Too few features matched between the photos ({solved} of {len(paths)} cameras "
                             "solved from them): the cameras come from the turntable's equal steps, fitted to the silhouettes "
                             f"({100 * fit.coherence:.0f} % of the silhouettes explained).")
-            # right rings explain 98 % and more at the fit's coarse hull (six booth figures); photos out of
-            # order or in rings of the wrong size, 84 %
-            if fit.coherence < 0.9:
+            if fit.coherence < 0.85:  # right rings explain 90 % and more at the fit's coarse hull
                 warnings.append("The silhouettes fit no turntable ring well, so these cameras are unreliable: check "
                                 "the silhouettes (eye button; a figure close to the backdrop's colour loses parts) "
                                 "and the photos per turn, or give a calibration.")

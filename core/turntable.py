@@ -22,7 +22,7 @@ from .errors import EStopError
 @dataclass
 class TurntableFit:
     cameras: list        # dicts K, R, t, width, height, in photo order
-    coherence: float     # how well the hull explains the silhouette pixels (1: every pixel's ray meets it)
+    coherence: float     # share of silhouette pixels whose rays meet the hull (1: all explained)
     elevations: list     # degrees, per ring
     focal_px: float
     direction: int       # +1: the figure turns clockwise seen from above (the cameras anticlockwise)
@@ -115,7 +115,10 @@ class _Coherence:
             self._views.popitem(last=False)
         return view
 
-    def __call__(self, cameras, views):
+    def __call__(self, cameras, views, hits=False):
+        """The score of ``cameras`` over photos ``views``; ``hits``: the plain share of rays that meet
+        the hull instead, which tells photos out of order apart better (0.77-0.81 against 0.92 for
+        a ring in order; the smooth score gives them 0.93 against 0.99)."""
         from .reconstruct import VoxelGrid, _centre
 
         cams = [cameras[i] for i in views]
@@ -133,7 +136,7 @@ class _Coherence:
         for _, _, index, weights, misses in shares:
             least = (hull[index] * weights).sum(axis=1).reshape(len(misses), -1).min(axis=1)
             least[misses] = np.inf
-            scores.append(np.clip(1.0 - least / (2 * spacing), 0.0, 1.0).mean())
+            scores.append((least < 0).mean() if hits else np.clip(1.0 - least / (2 * spacing), 0.0, 1.0).mean())
         return float(np.mean(scores))
 
 
@@ -209,7 +212,7 @@ def turntable_cameras(masks, photos_per_turn, focal_px=None, progress=None):
         cameras += ring_r(found.x)
         elevations.append(float(found.x[0]))
     check(1.0)
-    return TurntableFit(cameras, score(cameras, range(count)), elevations, float(focal), direction)
+    return TurntableFit(cameras, score(cameras, range(count), hits=True), elevations, float(focal), direction)
 
 
 def same_booth_cameras(booth_cameras, booth_paths, paths, booth_name="the booth's key pose"):

@@ -412,3 +412,23 @@ def test_turntable_coherence_peaks_at_the_true_rings_and_its_cache_changes_nothi
         assert score(rings(**off), range(16)) < best - 1e-3, off
     again = rings(height=0.01)  # its first ring's views come from the cache, its second's are new
     assert score(again, range(16)) == _Coherence([mesh_mask(V, F, c) for c in truth])(again, range(16))
+
+
+@pytest.mark.one_line
+def test_the_turntable_fit_explains_a_ring_in_order_and_not_one_out_of_order():
+    """The fit's coherence is what the 'unreliable cameras' warning reads (below 0.85): a ring of
+    exact silhouettes in photo order fits its equal steps; the same photos shuffled fit none."""
+    from core.metrics import mesh_mask
+    from core.procedural import clay_figure
+    from core.turntable import ring_of_cameras, turntable_cameras
+
+    V, F, _ = clay_figure("biped", "plain", seed=1)
+    V = V - [0.0, 0.0, 0.5 * V[:, 2].max()]
+    truth = ring_of_cameras(8, 20.0, 3.0 * np.ptp(V, axis=0).max(), 0.0, 0.0, 1, 400.0, 320, 240)
+    masks = [mesh_mask(V, F, c) for c in truth]
+    fit = turntable_cameras(masks, 8)
+    shuffled = turntable_cameras([masks[i] for i in (0, 3, 1, 6, 2, 7, 5, 4)], 8)
+    print(f"coherence in order {fit.coherence:.3f} (elevation {fit.elevations[0]:.1f}, focal {fit.focal_px:.0f} px); "
+          f"shuffled {shuffled.coherence:.3f}")
+    assert fit.coherence > 0.88 and abs(fit.elevations[0] - 20.0) < 3.0
+    assert shuffled.coherence < 0.85

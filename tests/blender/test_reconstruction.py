@@ -153,5 +153,6 @@ def test_turntable_cameras_of_plain_clay_come_from_the_steps_and_the_silhouettes
           f"{100 * error.max() / diagonal:.2f} %); hull {turntable:.3f} % against {calibrated:.3f} % calibrated")
     # issue 12's target: the hull within 10 % of the calibrated one. The cameras came out 0.77 %
     # (worst 0.85 %) off on one machine and 1.82 % (worst 2.16 %) on another, from the same code
-    # and packages: the fit follows small changes in the rendered photos.
+    # and packages: the fit follows small changes in the rendered photos. Scoring each ray by how
+    # near it passes the hull (not hit or miss): 0.62 % (worst 0.72 %), hull 0.329 % against 0.324 %.
     assert error.max() < 0.03 * diagonal and turntable <= 1.1 * calibrated
