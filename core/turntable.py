@@ -117,8 +117,8 @@ class _Coherence:
 
     def __call__(self, cameras, views, hits=False):
         """The score of ``cameras`` over photos ``views``; ``hits``: the plain share of rays that meet
-        the hull instead, which tells photos out of order apart better (0.77-0.81 against 0.92 for
-        a ring in order; the smooth score gives them 0.93 against 0.99)."""
+        the hull instead, which tells photos out of order apart better (a shuffled ring 0.66 against
+        0.92 in order; the smooth score gives them 0.93 against 0.99)."""
         from .reconstruct import VoxelGrid, _centre
 
         cams = [cameras[i] for i in views]
