@@ -661,6 +661,18 @@ def _sample_image(image, u, v, order=1, cval=np.nan):
     return map_coordinates(image, np.stack([v, u]), order=order, mode="constant", cval=cval)
 
 
+def _silhouette_distance_at(cam, distance, X):
+    """One view's say on points ``X``: its signed silhouette distance (``_signed_pixel_distance``)
+    there in world units at the point's depth, -inf where the photo does not see the point; and
+    where it sees them."""
+    u, v, z = _project(cam, X)
+    h, w = distance.shape
+    inside = (z > 0) & (u >= 0) & (v >= 0) & (u <= w - 1) & (v <= h - 1)
+    d = np.full(len(X), -np.inf)
+    d[inside] = _sample_image(distance, u[inside], v[inside]) * z[inside] / cam["K"][0, 0]
+    return d, inside
+
+
 def _hull_values(X, cams, distances, min_views=2, dissent=0.0):
     """Visual hull field at points ``X``: the largest silhouette distance over the views (world
     units, positive outside); points seen by fewer than ``min_views`` photos count as outside.
@@ -673,11 +685,7 @@ def _hull_values(X, cams, distances, min_views=2, dissent=0.0):
     top = np.full((most + 1, len(X)), -np.inf)  # the most + 1 largest values, ascending
     seen = np.zeros(len(X), dtype=np.int32)
     for cam, distance in zip(cams, distances):
-        u, v, z = _project(cam, X)
-        h, w = distance.shape
-        inside = (z > 0) & (u >= 0) & (v >= 0) & (u <= w - 1) & (v <= h - 1)
-        d = np.full(len(X), -np.inf)
-        d[inside] = _sample_image(distance, u[inside], v[inside]) * z[inside] / cam["K"][0, 0]
+        d, inside = _silhouette_distance_at(cam, distance, X)
         if most:
             top = np.sort(np.vstack([top, d]), axis=0)[1:]
         else:

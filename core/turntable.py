@@ -80,19 +80,15 @@ class _Coherence:
     def _view(self, i, cam, half, spacing, points):
         """Photo ``i``'s share of the hull (its silhouette distance in world units, -inf where it
         does not see) and its rays' samples across the box (trilinear corners and weights)."""
-        from .reconstruct import _bilinear_inside, _centre, _project, pixel_rays
+        from .reconstruct import _centre, _silhouette_distance_at, pixel_rays
 
         key = (i, cam["K"].tobytes(), cam["R"].tobytes(), cam["t"].tobytes(), half)
         view = self._views.get(key)
         if view is not None:
             self._views.move_to_end(key)
             return view
-        u, v, z = _project(cam, points)
-        distance = self.distances[i]
-        h, w = distance.shape
-        seen = (z > 0) & (u >= 0) & (v >= 0) & (u <= w - 1) & (v <= h - 1)
-        share = np.full(len(points), -np.inf, dtype=np.float32)
-        share[seen] = _bilinear_inside(distance, u[seen], v[seen]) * z[seen] / cam["K"][0, 0]
+        share, seen = _silhouette_distance_at(cam, self.distances[i], points)
+        share = share.astype(np.float32)
         centre = _centre(cam)
         rays = pixel_rays(cam, self.pixels[i][:, 0], self.pixels[i][:, 1])
         with np.errstate(divide="ignore", invalid="ignore"):  # each ray's stretch inside the box
