@@ -14,6 +14,8 @@ than 180 degrees relative to the body follows the real curl instead of
 unwinding the short way round.
 """
 
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 import igl
 import scipy.sparse as sp
@@ -129,13 +131,6 @@ class ArapInterpolator:
         Fs = Fw[solid]
         self._area = area0[solid]
 
-        principal, stretch = _face_rotations_and_stretches(W0, W1, Fs)
-        rotation = _consistent_branches(principal, Fs)
-        self._angle = np.linalg.norm(rotation, axis=1)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            self._axis = np.ascontiguousarray(np.where(self._angle[:, None] > 0, rotation / self._angle[:, None], 0.0).T)
-        self._stretch_columns = stretch  # [column d, coordinate, face]
-
         # Area-weighted Poisson system: L = G^T M G is the cotangent Laplacian.
         if len(Fs):
             G = igl.grad(W0, Fs)
@@ -156,9 +151,18 @@ class ArapInterpolator:
         stillness = stillness[order]
         pin = sp.diags(STILL_PIN * scale * np.where(pinned[component], stillness, 0.0))
         system = (L + _REGULARISATION * scale * uniform + pin).tocsc()[:m, :m]
-        # SPD, already in a fill-reducing order: a Cholesky factorisation in LU form.
-        self._lu = splu(system, permc_spec="NATURAL", diag_pivot_thresh=0.0,
-                        options={"SymmetricMode": True}) if m else None
+        # SPD, already in a fill-reducing order: a Cholesky factorisation in LU form. SuperLU
+        # releases the GIL, so it runs on the second core while the rotations are found.
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            factor = pool.submit(splu, system, permc_spec="NATURAL", diag_pivot_thresh=0.0,
+                                 options={"SymmetricMode": True}) if m else None
+            principal, stretch = _face_rotations_and_stretches(W0, W1, Fs)
+            rotation = _consistent_branches(principal, Fs)
+            self._angle = np.linalg.norm(rotation, axis=1)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                self._axis = np.ascontiguousarray(np.where(self._angle[:, None] > 0, rotation / self._angle[:, None], 0.0).T)
+            self._stretch_columns = stretch  # [column d, coordinate, face]
+            self._lu = factor.result() if m else None
 
         mass = vertex_areas(W0, Fw) + vertex_areas(W1, Fw)
         comp_mass = np.bincount(component, weights=mass, minlength=n_comp)
@@ -188,11 +192,16 @@ class ArapInterpolator:
         interpolated = nodes is not None and len(nodes) - 2 < len(ts)
         solve_at = nodes[1:-1] if interpolated else ts
         rhs = np.empty((m, 3 * len(solve_at)), order="F")
-        for i, t in enumerate(solve_at):
+
+        def right_hand_side(i, t):
             full = self._GtM @ self._interpolated_gradients(t)
             full -= (1.0 - t) * self._L_W0
             full -= t * self._L_W1
             rhs[:, 3 * i:3 * i + 3] = full[:m]
+
+        # numpy's and scipy.sparse's loops release the GIL: two times at once on two cores
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            list(pool.map(right_hand_side, range(len(solve_at)), solve_at))
         solution = self._lu.solve(rhs) if m else rhs
         # The corrections at the solved times, known vertices zero: (solved, n, 3)
         corrections = np.zeros((len(solve_at), n, 3))

@@ -32,8 +32,8 @@ def areas_and_volumes(poses, faces):
     area, volume = np.zeros(P.shape[2]), np.zeros(P.shape[2])
     for part in chunks(len(F), max(256, 16384 // max(P.shape[2], 1))):
         a, b, c = (P[:, F[part, k]] for k in range(3))
-        volume += (a * cross_rows(b, c)).sum(axis=(0, 1)) / 6.0
         normal = cross_rows(b - a, c - a)
+        volume += (a * normal).sum(axis=(0, 1)) / 6.0  # a . ((b - a) x (c - a)) = a . (b x c)
         area += 0.5 * np.sqrt((normal * normal).sum(axis=0)).sum(axis=0)
     return area, volume
 

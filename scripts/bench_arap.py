@@ -164,8 +164,7 @@ def main():
     large = {"tentacle": tentacle_character(200.0, rings=1000, segments=100)}
     if SHARED.exists():
         large["cheburashka"] = subdivided_cheburashka(2)
-    for name, pair in large.items():
-        core_timing(f"{name}, 24 in-betweens", *pair, steps=24)
+    core = {name: core_timing(f"{name}, 24 in-betweens", *pair, steps=24) for name, pair in large.items()}
     print()
     print("In Blender (bpy), 24 in-betweens")
     results = {}
@@ -175,6 +174,9 @@ def main():
         print(f"{name:13s} V={len(pair[0]):7,d}  shape-key writes (25 keys) {t_write * 1e3:6.1f} ms   "
               f"estopmotion.interpolate (read, solve, metrics, keys, keyframes) {t_op * 1e3:7.1f} ms")
     print(f"target: 10 steps of a 3.5k-face pair <= 0.1 s: {t_small:.3f} s -> {'met' if t_small <= 0.1 else 'MISSED'}")
+    for name, t_core in core.items():
+        print(f"target: 24 in-betweens of ~100k vertices, core alone <= 2.5 s ({name}): "
+              f"{t_core:.2f} s -> {'met' if t_core <= 2.5 else 'MISSED'}")
     for name, t_op in results.items():
         print(f"target: 24 in-betweens of ~100k vertices <= 3 s incl. shape-key writes ({name}): "
               f"{t_op:.2f} s -> {'met' if t_op <= 3.0 else 'MISSED'}")
