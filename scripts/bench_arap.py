@@ -71,8 +71,10 @@ def print_still_parts(steps=9):
     ts = np.arange(1, steps + 1) / (steps + 1)
     print("Still parts: largest drift of the vertices that move < 0.1 % of the diagonal between the key poses,")
     print("over the in-betweens, % of the diagonal; distortion (mean |relative change|) with still parts")
-    print("held, as a multiple of the centroid rule's (each part following its interpolated centroid)")
-    print(f"{'pair':40s} {'drift: centroid':>15s} {'still parts':>12s} {'area':>7s} {'volume':>7s}")
+    print("held, as a multiple of the centroid rule's (each part following its interpolated centroid);")
+    print("'per face': each triangle's |relative area change| (area-weighted), which the total's signed sum")
+    print("can hide: where a body bends a little everywhere and a shoulder shrinks, the changes cancel")
+    print(f"{'pair':40s} {'drift: centroid':>15s} {'still parts':>12s} {'area':>7s} {'volume':>7s} {'per face':>9s}")
     worst_drift, worst_area, worst_volume = 0.0, 0.0, 0.0
     for name, V0, V1, F in still_cases():
         runs = []
@@ -80,15 +82,29 @@ def print_still_parts(steps=9):
             frames = ArapInterpolator(V0, V1, F, keep_still=keep_still).many(ts)
             report = distortion_report(frames, ts, V0, V1, F, edge_lengths=False)
             runs.append((still_part_drift(frames, ts, V0, V1), report.area_stats["mean_abs"],
-                         report.volume_stats["mean_abs"] if report.volume is not None else np.nan))
-        (d0, a0, v0), (d1, a1, v1) = runs
+                         report.volume_stats["mean_abs"] if report.volume is not None else np.nan,
+                         face_area_change(frames, ts, V0, V1, F)))
+        (d0, a0, v0, f0), (d1, a1, v1, f1) = runs
         worst_drift = max(worst_drift, d1 or 0.0)
         worst_area, worst_volume = max(worst_area, a1 / a0), max(worst_volume, v1 / v0)
         shown = lambda d: "-" if d is None else f"{100 * d:.4f} %"  # noqa: E731
-        print(f"{name:40s} {shown(d0):>15s} {shown(d1):>12s} {a1 / a0:6.2f}x {v1 / v0:6.2f}x")
+        print(f"{name:40s} {shown(d0):>15s} {shown(d1):>12s} {a1 / a0:6.2f}x {v1 / v0:6.2f}x {f1 / f0:8.2f}x")
     print(f"target: drift <= 0.05 %: worst {100 * worst_drift:.4f} % -> {'met' if worst_drift <= 5e-4 else 'MISSED'}; "
           f"distortion within 5 % of the centroid rule's: worst area {worst_area:.2f}x, volume {worst_volume:.2f}x -> "
           f"{'met' if max(worst_area, worst_volume) <= 1.05 else 'MISSED'}")
+
+
+def face_area_change(frames, ts, V0, V1, F):
+    """Mean over the in-betweens of sum |A_f(t) - A_f,ref(t)| / sum A_f,ref(t), per triangle f, with
+    A_f,ref the linear blend of the key poses' areas."""
+    import igl
+
+    A0, A1 = igl.doublearea(V0, F), igl.doublearea(V1, F)
+    changes = []
+    for t, X in zip(ts, frames):
+        reference = (1 - t) * A0 + t * A1
+        changes.append(np.abs(igl.doublearea(X, F) - reference).sum() / reference.sum())
+    return float(np.mean(changes))
 
 
 def core_timing(label, V0, V1, F, steps):
