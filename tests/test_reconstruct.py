@@ -405,13 +405,14 @@ def test_turntable_coherence_peaks_at_the_true_rings_and_its_cache_changes_nothi
                 ring_of_cameras(8, elevation, distance, height, start, 1, 600.0, 320, 240))
 
     truth = rings()
-    score = _Coherence([mesh_mask(V, F, c) for c in truth])
+    masks = [mesh_mask(V, F, c) for c in truth]
+    score = _Coherence(masks)
     best = score(truth, range(16))
     assert best > 0.98  # a coarse hull (40 voxels) still explains nearly every silhouette pixel
     for off in (dict(elevation=35.0), dict(distance=1.1), dict(height=0.03), dict(start=0.1)):
         assert score(rings(**off), range(16)) < best - 1e-3, off
     again = rings(height=0.01)  # its first ring's views come from the cache, its second's are new
-    assert score(again, range(16)) == _Coherence([mesh_mask(V, F, c) for c in truth])(again, range(16))
+    assert score(again, range(16)) == _Coherence(masks)(again, range(16))
 
 
 @pytest.mark.one_line
