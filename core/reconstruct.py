@@ -499,9 +499,16 @@ def _dilate(mask, radius):
     return binary_dilation(mask, structure=_disk(radius))
 
 
+def _chroma(rgb, backdrop):
+    """How far each colour's chromaticity (its colour at unit brightness) is from the backdrop's."""
+    total = rgb.sum(axis=-1, keepdims=True)
+    return np.linalg.norm(rgb / np.maximum(total, 1e-6) - backdrop / backdrop.sum(), axis=-1)
+
+
 def silhouette(image, threshold=0.12):
     """Where the figure is: pixels whose colour is further than ``threshold`` (0..1) from the
-    backdrop's (the median colour of the photo's border) and not a shadow on it, small holes
+    backdrop's (the median colour of the photo's border) and not a shadow on it, with the pixels of
+    the figure's hue joined to them (its washed-out lit side on a pale backdrop), small holes
     filled (a highlight or a backdrop-coloured patch of paint; larger ones are the backdrop seen
     through the figure, between an arm and the body), specks dropped.
 
@@ -523,9 +530,16 @@ def silhouette(image, threshold=0.12):
         # darker: its chromaticity is the backdrop's, where the figure's own is further off. A figure
         # about as grey as the backdrop keeps all it has; dark paint, darker than soft shadows, stays.
         total = rgb.sum(axis=2)
-        chroma = np.linalg.norm(rgb / np.maximum(total, 1e-6)[..., None] - backdrop / backdrop.sum(), axis=2)
+        chroma = _chroma(rgb, backdrop)
+        hued = 0.25 * np.median(chroma[mask])
         ratio = total / backdrop.sum()
-        mask &= ~((chroma < 0.25 * np.median(chroma[mask])) & (ratio > 0.5) & (ratio < 1.0))
+        mask &= ~((chroma < hued) & (ratio > 0.5) & (ratio < 1.0))
+        # The key light washes a pale figure's lit side out nearly to a white backdrop's colour (cream
+        # clay lost 6 % of its outline as bays, and the hull a slice on that side from every view). Its
+        # hue stays the figure's, which neither the backdrop nor a shadow on it has: such pixels
+        # joined to the figure are figure. The floor is above the backdrop's own colour noise.
+        noise = np.percentile(_chroma(border, backdrop), 99)
+        mask = ndimage.binary_propagation(mask, mask=mask | (chroma > max(hued, 4.0 * noise, 0.01)))
     edge = ndimage.binary_dilation(mask, _disk(1)) & ~ndimage.binary_erosion(mask, _disk(1))
     core = (mask & ~edge).astype(np.float32)
     around = ndimage.uniform_filter(distance * core, 7) / np.maximum(ndimage.uniform_filter(core, 7), 1e-6)

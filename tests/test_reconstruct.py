@@ -54,6 +54,25 @@ def test_silhouettes_leave_out_shadows_on_the_backdrop_but_keep_dark_paint_and_g
         assert mask[shadow].mean() > 0.95 if grey else mask[shadow].mean() < 0.01
 
 
+def test_silhouettes_keep_a_pale_figures_washed_out_lit_side_but_not_a_pale_grey_beside_it():
+    rng = np.random.default_rng(4)
+    backdrop = np.array((0.99, 0.99, 0.985))
+    ys, xs = np.mgrid[0:240, 0:320]
+    figure = np.hypot(xs - 150, ys - 120) < 60
+    lit = figure & (xs > 170)  # cream clay under the key light: 0.07-0.09 from the backdrop, under the threshold
+    glare = (np.hypot(xs - 235, ys - 120) < 25) & ~figure  # a pale grey reflector's glow touching the figure
+    photo = np.empty((240, 320, 3))
+    photo[:] = backdrop
+    photo[figure] = (0.9, 0.72, 0.45)
+    photo[lit] = (1.0, 0.93, 0.8) - 0.02 * ((xs[lit] - 170) / 40)[:, None]
+    photo[glare] = 0.9 * backdrop
+    photo += rng.normal(0, 0.004, photo.shape)
+    mask = silhouette(np.rint(255 * np.clip(photo, 0, 1)).astype(np.uint8), 0.12)
+    print(f"{100 * mask[lit].mean():.2f} % of the lit side kept, {100 * mask[glare].mean():.2f} % of the grey taken")
+    assert mask[lit].mean() > 0.98 and mask[figure].mean() > 0.99
+    assert mask[glare].mean() < 0.01
+
+
 def test_turntable_pairs_wrap_around_and_link_the_rings():
     pairs = set(turntable_pairs(36, 18))
     assert (0, 17) in pairs and (0, 1) in pairs and (18, 35) in pairs  # the ring closes on itself
