@@ -79,7 +79,7 @@ class _Steps:
     """Progress over the pipeline's steps, with cancel (``progress`` returns False to cancel)."""
 
     # shares of the time measured on 36 photos at 1024x768 (bench-recon)
-    WEIGHTS = {"cameras": 0.3, "silhouettes": 0.04, "hull": 0.1, "stereo": 0.48, "fusion": 0.02,
+    WEIGHTS = {"cameras": 0.3, "silhouettes": 0.04, "hull": 0.1, "ground": 0.03, "stereo": 0.48, "fusion": 0.02,
                "surface": 0.05, "colour": 0.01}
 
     def __init__(self, progress, stereo):
@@ -184,9 +184,9 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
                                 "and the photos per turn, or give a calibration.")
         elif not cams:
             raise EStopError(
-                "No camera could be solved from the photos: the figure needs more texture (paint marks or stickers "
-                "on its base), more overlap between neighbouring photos, or use Turntable mode with the photos per "
-                "turn (cameras from the turntable's equal steps), or give a calibration (Calibrated mode).")
+                "No camera could be solved from the photos: the figure needs more texture, or photograph it standing "
+                "on the turntable mat (Save Turntable Mat, printed), or use Turntable mode with the photos per turn "
+                "(cameras from the turntable's equal steps), or give a calibration (Calibrated mode).")
         cams = upright_cameras(cams)
         if options.mode == "TURNTABLE" and not np.isnan(reprojection):  # SfM's cameras, not the steps'
             cams = turntable_frame(cams, paths)
@@ -214,7 +214,16 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
         raise EStopError("The silhouettes do not agree on any volume: check the cameras (or the capture mode) "
                          "and the silhouette threshold.")
     if options.remove_ground:
-        hull = cut_below_ground(grid, hull, cams, masks)
+        plane = ground_plane(grid, hull, cams, masks)
+        if plane is not None:
+            steps.begin("ground", "Taking away the ground")
+            textured = ground_pixels(cams, images, masks, plane, grid.spacing)
+            if textured is not None:  # a turntable mat: carve again without it, and cut at its plane
+                flat, plane = textured
+                masks = [_main_parts(m & ~f) for m, f in zip(masks, flat)]
+                grid = figure_grid(cams, masks, options.hull_resolution, options.hull_dissent)
+                hull = hull_field(grid, cams, masks, options.hull_dissent)
+            hull = cut_below_ground(grid, hull, plane)
     field_ = np.clip(hull / grid.truncation, -1.0, 1.0)
     if options.stereo and options.colmap_binary:
         steps.begin("stereo", "Matching the photos (COLMAP PatchMatch)")
@@ -531,7 +540,11 @@ def silhouette(image, threshold=0.12):
         # about as grey as the backdrop keeps all it has; dark paint, darker than soft shadows, stays.
         total = rgb.sum(axis=2)
         chroma = _chroma(rgb, backdrop)
-        hued = 0.25 * np.median(chroma[mask])
+        # the figure's hue where the silhouette is smooth: a turntable mat's colours are not the figure's
+        grey = total / 3
+        spread = np.sqrt(np.maximum(ndimage.uniform_filter(grey * grey, 5) - ndimage.uniform_filter(grey, 5) ** 2, 0))
+        smooth = mask & (spread < 0.04)
+        hued = 0.25 * np.median(chroma[smooth if smooth.sum() > 0.1 * mask.sum() else mask])
         ratio = total / backdrop.sum()
         mask &= ~((chroma < hued) & (ratio > 0.5) & (ratio < 1.0))
         # The key light washes a pale figure's lit side out nearly to a white backdrop's colour (cream
@@ -550,6 +563,13 @@ def silhouette(image, threshold=0.12):
     if count:
         sizes = np.bincount(holes.ravel())[1:]
         mask |= np.isin(holes, 1 + np.flatnonzero(sizes < 0.01 * mask.sum()))
+    return _main_parts(mask)
+
+
+def _main_parts(mask):
+    """A silhouette without its specks: the parts of at least a fifth of the largest one's size."""
+    from scipy import ndimage
+
     labels, count = ndimage.label(mask)
     if count > 1:
         sizes = np.bincount(labels.ravel())[1:]
@@ -846,25 +866,152 @@ def ground_height(grid, hull, cams, masks, up, rays_per_view=1500):
     return None
 
 
-def cut_below_ground(grid, hull, cams, masks):
-    """The hull above the ground the figure stands on (``ground_height``, along the camera ring's
-    up axis): the cone under its soles cut away. Unchanged when the cameras form no ring, or some
-    look from below (the figure does not stand on anything they could not see through)."""
+def ground_plane(grid, hull, cams, masks):
+    """The ground the figure stands on as (up, height) (``ground_height``, along the camera ring's
+    up axis), or None when the cameras form no ring, some look from below (the figure does not
+    stand on anything they could not see through), or the photos show no ground."""
     from .camera import ring_up_axis
 
     centres = np.array([_centre(c) for c in cams])
     try:
         up = ring_up_axis(centres, [-c["R"][1] for c in cams])
     except EStopError:
-        return hull
+        return None
     ground = ground_height(grid, hull, cams, masks, up)
     if ground is None or (centres @ up).min() <= ground:  # a camera under the ground would see nothing
-        return hull
+        return None
+    return up, ground
+
+
+def cut_below_ground(grid, hull, plane):
+    """The hull above the ground ``plane`` (up, height): the cone under its soles cut away."""
+    up, ground = plane
     steps = [up[k] * np.arange(n) for k, n in enumerate(grid.shape)]  # the height per voxel, x fastest
     height = (grid.origin @ up + grid.spacing * (steps[0][None, None] + steps[1][None, :, None]
                                                  + steps[2][:, None, None])).ravel()
     # the hull intersected with the half-space above the ground
     return np.maximum(hull, np.minimum(ground - height, 10 * grid.spacing))
+
+
+def _onto_plane(cam, u, v, plane):
+    """The points of the plane (up, height) that pixels ``u``, ``v`` (array coordinates) see;
+    NaN where their ray does not meet it in front of the camera."""
+    up, height = plane
+    rays = pixel_rays(cam, u + 0.5, v + 0.5)
+    C = _centre(cam)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        depth = (height - C @ up) / (rays @ up)
+    return C + rays * np.where(depth > 0, depth, np.nan)[:, None]
+
+
+def _grey_at(cam, grey, X):
+    """A photo's grey at points ``X``, and whether it sees them (in front, inside the frame)."""
+    u, v, z = _project(cam, X)
+    h, w = grey.shape
+    seen = (z > 0) & (u >= 0) & (v >= 0) & (u <= w - 1) & (v <= h - 1)  # NaN compares False
+    values = np.zeros(len(X), dtype=np.float32)
+    values[seen] = _bilinear_inside(grey, u[seen], v[seen])
+    return values, seen
+
+
+def _patch_ncc(a, b):
+    """Correlation of patches (rows)."""
+    a, b = a - a.mean(axis=1, keepdims=True), b - b.mean(axis=1, keepdims=True)
+    return (a * b).sum(axis=1) / np.maximum(np.sqrt((a * a).sum(axis=1) * (b * b).sum(axis=1)), 1e-9)
+
+
+def ground_pixels(cams, images, masks, plane, spacing, neighbours=8, window=5, min_ncc=0.8, min_texture=0.04):
+    """The silhouettes' pixels that show a textured ground (the turntable mat of ``core.mat``, a
+    patterned table), per photo, and the ground plane settled on it; None when the ground shows
+    no texture.
+
+    What lies on the ground plane looks the same from every camera once each photo is mapped onto
+    that plane: the plane's homography carries one photo's patch onto another's. The figure stands
+    off the plane, so the mapping shifts and distorts its patches (parallax), and a view whose ray
+    to the ground point passes through the figure sees the figure there, not the ground. So a pixel
+    is ground when its patch (``window`` pixels square) has texture (a grey spread of
+    ``min_texture``), correlates (``min_ncc``) with the mapped patch of at least two of its
+    ``neighbours`` nearest photos, and its own value agrees there too (a figure's pixel at the edge
+    of a patch of mat is no mat). Plain clay has no texture, so no pixel of it is taken: a pixel
+    wrongly taken would carve its whole ray out of the hull.
+    The plane's height (``ground_height`` finds it from the rims to a voxel or two; the turntable's
+    thickness shows as a rim too) is first swept, in half voxels ``spacing``, to where most of a
+    sample of textured patches agree. What is left of the mat (its uniform blobs) falls apart from
+    the figure once its textured borders are gone, for the silhouette's specks rule to drop."""
+    from scipy.ndimage import binary_opening, uniform_filter
+
+    up, height = plane
+    focus = _focus(cams)
+    greys = [_grey(image) for image in images]
+    # the nearest photos, out to the side: those beside a photo often see the ground behind the figure's legs hidden
+    others = [_neighbours(i, cams, neighbours, focus, max_angle=90.0) for i in range(len(cams))]
+    boxes = []  # per photo: the silhouette's bounds (with a margin for the patches) and its texture there
+    for grey, mask in zip(greys, masks):
+        rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+        r0, r1 = max(rows[0] - window, 0), min(rows[-1] + window + 1, mask.shape[0])
+        c0, c1 = max(cols[0] - window, 0), min(cols[-1] + window + 1, mask.shape[1])
+        a = grey[r0:r1, c0:c1]
+        spread = np.sqrt(np.maximum(uniform_filter(a * a, window) - uniform_filter(a, window) ** 2, 0))
+        boxes.append(((r0, r1, c0, c1), spread))
+
+    r = window // 2
+    d = np.arange(-r, r + 1)
+    du, dv = np.meshgrid(d, d)
+
+    def share(offset, views):  # of a sample of textured pixels, the part that two photos confirm
+        agreeing = total = 0
+        for i in views:
+            (r0, r1, c0, c1), spread = boxes[i]
+            v, u = np.nonzero(masks[i][r0:r1, c0:c1] & (spread >= min_texture))
+            inner = (u + c0 >= r) & (v + r0 >= r) & (u + c0 < masks[i].shape[1] - r) & (v + r0 < masks[i].shape[0] - r)
+            u, v = u[inner] + c0, v[inner] + r0
+            pick = np.linspace(0, len(u) - 1, min(len(u), 1500)).astype(np.int64) if len(u) else []
+            U, W = u[pick, None] + du.ravel(), v[pick, None] + dv.ravel()
+            X = _onto_plane(cams[i], U.ravel().astype(float), W.ravel().astype(float), (up, height + offset))
+            a = greys[i][W, U]
+            found = np.zeros(len(pick), dtype=np.int32)
+            for j in others[i]:
+                b, seen = _grey_at(cams[j], greys[j], X)
+                found += seen.reshape(U.shape).all(axis=1) & (_patch_ncc(a, b.reshape(U.shape)) >= min_ncc)
+            agreeing, total = agreeing + (found >= 2).sum(), total + len(pick)
+        return agreeing / max(total, 1)
+
+    views = np.unique(np.linspace(0, len(cams) - 1, min(len(cams), 6)).astype(int))
+    offsets = list(spacing * np.arange(-4.0, 4.01, 0.5))
+    scores = [share(o, views) for o in offsets]
+    best = offsets[int(np.argmax(scores))]
+    for o in (best - 0.25 * spacing, best + 0.25 * spacing):
+        offsets.append(o)
+        scores.append(share(o, views))
+    # on the mat 85 % of the sample agree; without one, 17-19 % (the outline's and the shadows' edges at the feet)
+    if max(scores) < 0.5:
+        return None
+    plane = (up, height + offsets[int(np.argmax(scores))])
+
+    flat = []
+    for i, mask in enumerate(masks):
+        (r0, r1, c0, c1), spread = boxes[i]
+        v, u = np.mgrid[r0:r1, c0:c1]
+        X = _onto_plane(cams[i], u.ravel().astype(float), v.ravel().astype(float), plane)
+        a = greys[i][r0:r1, c0:c1]
+        mean_a = uniform_filter(a, window)
+        agree = np.zeros(a.shape, dtype=np.int32)
+        for j in others[i]:  # the patches' correlations, by box filters
+            b, seen = _grey_at(cams[j], greys[j], X)
+            b, seen = b.reshape(a.shape), seen.reshape(a.shape).astype(np.float32)
+            whole = uniform_filter(seen, window) > 1 - 1e-4  # the patch's every pixel seen in photo j
+            mean_b = uniform_filter(b, window)
+            spread_b = np.sqrt(np.maximum(uniform_filter(b * b, window) - mean_b ** 2, 0))
+            product = spread * spread_b
+            covariance = uniform_filter(a * b, window) - mean_a * mean_b
+            centre = np.abs((a - mean_a) * spread_b - (b - mean_b) * spread) < 0.5 * product
+            agree += whole & (covariance >= min_ncc * product) & centre
+        # thin slivers along the figure's outline are its own pixels, seen against the mat behind
+        ground = binary_opening((spread >= min_texture) & (agree >= 2), structure=np.ones((3, 3), dtype=bool))
+        full = np.zeros_like(mask)
+        full[r0:r1, c0:c1] = ground
+        flat.append(mask & full)
+    return flat, plane
 
 
 def _close_box(grid, values, outside):

@@ -25,6 +25,8 @@ class ESTOPMOTION_PT_scans(EStopPanel, bpy.types.Panel):
             col.prop(pose, "photo_folder")
             col.label(text=f"{pose.photo_count} photos")
             col.prop(pose, "capture_mode")
+            if pose.capture_mode in {'FREE', 'TURNTABLE'}:  # plain clay: the mat gives the cameras features
+                col.operator("estopmotion.save_turntable_mat", icon='TEXTURE')
             if pose.capture_mode == 'TURNTABLE':
                 col.prop(pose, "photos_per_turn")
                 col.prop_search(pose, "booth_pose", state, "key_poses")

@@ -35,17 +35,18 @@ def booth_cameras(V, width, height, rings=((15.0, 18), (40.0, 18))):
 
 
 def booth_photos(V, F, colours, width=640, height=480, rings=((15.0, 18), (40.0, 18)), backdrop="white",
-                 samples=16, drift=0.1, seed=0, prefilter="ACCURATE"):
+                 samples=16, drift=0.1, seed=0, prefilter="ACCURATE", mat=False):
     """Renders (or takes from the cache) the booth photos of ``(V, F)`` painted with linear RGB
     ``colours``; ``drift``: the spread of the exposure (stops) and of the white balance.
     ``prefilter``: the denoiser's for its albedo and normal passes; 'FAST' takes them as they are,
-    which on matte clay they nearly are, in a third of the time."""
+    which on matte clay they nearly are, in a third of the time. ``mat``: the turntable disc
+    carries the printed turntable mat (``core.mat``) instead of plain grey."""
     cameras = booth_cameras(V, width, height, rings)
-    folder = cache_folder("", [SCENE_VERSION, width, height, rings, backdrop, samples, drift, seed, prefilter],
-                          V, F, colours, cameras)
+    key = [SCENE_VERSION, width, height, rings, backdrop, samples, drift, seed, prefilter] + (["mat"] if mat else [])
+    folder = cache_folder("", key, V, F, colours, cameras)
     paths = [str(folder / f"photo{i:03d}.png") for i in range(len(cameras))]
     fill_cache(folder, lambda: _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, drift, seed,
-                                       prefilter))
+                                       prefilter, mat))
     return [dict(c, path=p, mask_path=p.replace("photo", "mask")) for c, p in zip(cameras, paths)]
 
 
@@ -93,7 +94,25 @@ def _disc(radius, depth=0.04, segments=128):
     return V, F
 
 
-def _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, drift, seed, prefilter):
+def _mat_material():
+    """The disc's material printed with the turntable mat, mapped onto its top."""
+    from core.mat import turntable_mat
+
+    pattern = turntable_mat(1024)
+    image = bpy.data.images.new("Turntable mat", pattern.shape[1], pattern.shape[0])
+    rgba = np.concatenate([pattern[::-1] / 255.0, np.ones(pattern.shape[:2] + (1,))], axis=2)  # Blender's rows go up
+    image.pixels.foreach_set(rgba.astype(np.float32).ravel())
+    material = _material("Mat", rgb=(1.0, 1.0, 1.0))
+    nodes, links = material.node_tree.nodes, material.node_tree.links
+    texture = nodes.new("ShaderNodeTexImage")
+    texture.image = image
+    coordinates = nodes.new("ShaderNodeTexCoord")  # 'Generated' spans the disc's bounds: the mat's square
+    links.new(coordinates.outputs["Generated"], texture.inputs["Vector"])
+    links.new(texture.outputs["Color"], nodes["Principled BSDF"].inputs["Base Color"])
+    return material
+
+
+def _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, drift, seed, prefilter, mat=False):
     """Renders the booth photos (and their exact masks) to ``paths``; returns them."""
     folder.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)
@@ -104,7 +123,8 @@ def _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, dri
     rgba = np.concatenate([colours, np.ones((len(colours), 1))], axis=1).astype(np.float32)
     colour.data.foreach_set("color", rgba.ravel())
     reach = 1.35 * np.linalg.norm(V[:, :2], axis=1).max()
-    disc = _mesh_object(scene, "Turntable", *_disc(reach), _material("Disc", rgb=(0.8, 0.8, 0.78)))
+    disc = _mesh_object(scene, "Turntable", *_disc(reach),
+                        _mat_material() if mat else _material("Disc", rgb=(0.8, 0.8, 0.78)))
     turning = (figure, disc)
 
     level = BACKDROPS[backdrop]

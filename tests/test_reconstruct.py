@@ -289,7 +289,7 @@ def test_the_ground_and_the_contact_shadow_are_cut_away_and_the_figure_kept():
     import igl
 
     from core.metrics import mesh_mask
-    from core.reconstruct import cut_below_ground, figure_grid, ground_height, hull_field
+    from core.reconstruct import cut_below_ground, figure_grid, ground_height, ground_plane, hull_field
 
     V, F = igl.read_triangle_mesh(str(require_shared("cheburashka", "cheburashka_rest.obj")))
     V = V - [*V[:, :2].mean(axis=0), V[:, 2].min()]
@@ -306,7 +306,9 @@ def test_the_ground_and_the_contact_shadow_are_cut_away_and_the_figure_kept():
     hull = hull_field(grid, cameras, masks)
     z = grid.points()[:, 2]
     ground = ground_height(grid, hull, cameras, masks, np.array([0.0, 0.0, 1.0]))
-    cut = cut_below_ground(grid, hull, cameras, masks)
+    up, height = ground_plane(grid, hull, cameras, masks)
+    assert np.allclose(up, (0, 0, 1)) and height == ground
+    cut = cut_below_ground(grid, hull, (up, height))
     below, above = z < -grid.spacing, z > grid.spacing
     print(f"ground found at {ground / grid.spacing:+.2f} voxels; hull voxels below the ground "
           f"{(hull[below] < 0).sum()} -> {(cut[below] < 0).sum()}, above {(hull[above] < 0).sum()} -> "
@@ -322,18 +324,14 @@ def test_a_figure_seen_from_below_too_keeps_its_underside():
     import igl
 
     from core.metrics import mesh_mask
-    from core.reconstruct import cut_below_ground, figure_grid, hull_field
+    from core.reconstruct import figure_grid, ground_plane, hull_field
 
     V, F = igl.read_triangle_mesh(str(require_shared("cheburashka", "cheburashka_rest.obj")))
     V = V - V.mean(axis=0)
     cameras = _ring_cameras((-35.0, 20.0))
     masks = [mesh_mask(V, F, c) for c in cameras]
     grid = figure_grid(cameras, masks, 96)
-    hull = hull_field(grid, cameras, masks)
-    cut = cut_below_ground(grid, hull, cameras, masks)
-    kept = (cut < 0).sum() / (hull < 0).sum()
-    print(f"hull voxels kept {100 * kept:.2f} %")
-    assert kept > 0.995
+    assert ground_plane(grid, hull_field(grid, cameras, masks), cameras, masks) is None
 
 
 def _grid_surface(point, n_u, n_v):
@@ -452,3 +450,71 @@ def test_the_turntable_fit_explains_a_ring_in_order_and_not_one_out_of_order():
           f"shuffled {shuffled.coherence:.3f}")
     assert fit.coherence > 0.88 and abs(fit.elevations[0] - 20.0) < 3.0
     assert shuffled.coherence < 0.85
+
+
+def _on_the_mat(cameras, textured=True):
+    """Photos of a plain clay ball (radius 0.5, on z = 0) standing on a turntable mat of radius 1.2
+    (or a plain grey disc), before a white backdrop, by casting each pixel's ray; and the ball's pixels."""
+    from core.mat import turntable_mat
+    from core.reconstruct import _centre, pixel_rays
+
+    pattern = turntable_mat(512).astype(np.float64) if textured else np.full((512, 512, 3), 200.0)
+    photos, balls = [], []
+    for cam in cameras:
+        v, u = np.mgrid[0:cam["height"], 0:cam["width"]]
+        rays = pixel_rays(cam, u.ravel() + 0.5, v.ravel() + 0.5)
+        rays /= np.linalg.norm(rays, axis=1, keepdims=True)
+        C = _centre(cam)
+        offset = C - (0.0, 0.0, 0.5)
+        b = rays @ offset
+        hit = b * b - (offset @ offset - 0.25)
+        ball = hit > 0
+        normal = offset + rays * (-b - np.sqrt(np.maximum(hit, 0)))[:, None]
+        grey = 0.35 + 0.5 * np.clip(normal @ np.array([0.3, -0.5, 0.8]) / 0.5 / np.linalg.norm([0.3, -0.5, 0.8]), 0, 1)
+        ground = C + rays * (-C[2] / rays[:, 2])[:, None]
+        on_mat = ~ball & (rays[:, 2] < 0) & (np.hypot(ground[:, 0], ground[:, 1]) < 1.2)
+        photo = np.full((len(rays), 3), 245.0)
+        photo[ball] = 255 * grey[ball, None] * (0.85, 0.82, 0.78)
+        col = np.clip((ground[on_mat, :2] / 2.4 + 0.5) * 511, 0, 511).astype(int)
+        photo[on_mat] = pattern[511 - col[:, 1], col[:, 0]]
+        photos.append(np.rint(photo).reshape(cam["height"], cam["width"], 3).astype(np.uint8))
+        balls.append(ball.reshape(cam["height"], cam["width"]))
+    return photos, balls
+
+
+def test_a_textured_mat_under_the_figure_is_found_on_its_plane_and_taken_away_and_the_figure_kept():
+    from core.reconstruct import ground_pixels
+
+    cameras = _ring_cameras((15.0, 40.0), per_ring=12, distance=4.0, target=(0.0, 0.0, 0.4))
+    photos, balls = _on_the_mat(cameras)
+    masks = [(np.abs(p.astype(int) - 245).sum(axis=2) > 30) | b for p, b in zip(photos, balls)]
+    spacing = 0.02
+    flat, (up, height) = ground_pixels(cameras, photos, masks, (np.array([0.0, 0.0, 1.0]), -0.05), spacing)
+    mat = [m & ~b for m, b in zip(masks, balls)]
+    taken = sum((f & m).sum() for f, m in zip(flat, mat)) / sum(m.sum() for m in mat)
+    lost = sum((f & b).sum() for f, b in zip(flat, balls)) / sum(b.sum() for b in balls)
+    print(f"ground settled at {height / spacing:+.2f} voxels (started at -2.5); {100 * taken:.1f} % of the mat's "
+          f"pixels taken, {100 * lost:.3f} % of the ball's")
+    assert abs(height) <= 0.25 * spacing
+    assert taken > 0.4 and lost < 0.001
+    # a plain disc gives nothing to match: no mat, nothing taken
+    photos, balls = _on_the_mat(cameras, textured=False)
+    masks = [(np.abs(p.astype(int) - 245).sum(axis=2) > 30) | b for p, b in zip(photos, balls)]
+    assert ground_pixels(cameras, photos, masks, (np.array([0.0, 0.0, 1.0]), 0.0), spacing) is None
+
+
+def test_the_turntable_mat_gives_sift_a_thousand_features_where_plain_clay_gives_none():
+    import pycolmap
+
+    from core.mat import turntable_mat
+
+    mat = turntable_mat(768)
+    corner = mat[:40, :40]
+    sift = pycolmap.FeatureExtractor.create(device=pycolmap.Device.cpu)
+    keypoints, _ = sift.extract(pycolmap.Bitmap.from_array(mat).clone_as_grey())
+    plain, _ = sift.extract(pycolmap.Bitmap.from_array(np.full_like(mat, 180)).clone_as_grey())
+    print(f"SIFT: {len(keypoints)} features on the mat, {len(plain)} on plain clay")
+    assert len(keypoints) > 1000 and len(plain) == 0 and (corner == 255).all()
+    assert not np.array_equal(turntable_mat(256, seed=1), turntable_mat(256))
+    with pytest.raises(EStopError, match="64 to 12000"):
+        turntable_mat(10)

@@ -169,3 +169,16 @@ def test_the_colmap_program_of_the_preferences_is_used_for_stereo(tmp_path):
     finally:
         prefs.colmap_binary = ""
     assert len(bpy.data.objects) == objects and bpy.context.scene.estopmotion.key_poses[0].object is None
+
+
+def test_the_turntable_mat_is_saved_as_the_printable_png_and_leaves_no_image_behind(tmp_path):
+    from core.mat import turntable_mat
+    from core.photos import read_photo
+
+    images = len(bpy.data.images)
+    assert bpy.ops.estopmotion.save_turntable_mat(filepath=str(tmp_path / "mat"), size=400) == {'FINISHED'}
+    saved = read_photo(str(tmp_path / "mat.png"))
+    assert saved is not None and np.array_equal(saved, turntable_mat(400))
+    assert len(bpy.data.images) == images
+    with pytest.raises(RuntimeError, match="does not exist"):
+        bpy.ops.estopmotion.save_turntable_mat(filepath=str(tmp_path / "nowhere" / "mat.png"), size=400)
