@@ -4,7 +4,9 @@
    whose figure is too plain to match, from the equal steps and the silhouettes (core.turntable).
 2. Silhouettes against the plain backdrop (colour distance to the border's colour).
 3. A visual hull as a signed field on a voxel grid (sub-voxel: the silhouettes' distance
-   transforms are sampled, not their masks).
+   transforms are sampled, not their masks). The clear backdrop carves from any view; a pixel
+   nearly the figure's (a dim crevice on a black backdrop) only when more than one view in 12
+   calls it outside, so more photos do not cut away what one photo's silhouette misses.
 4. Depth maps by a vectorised plane sweep (windowed NCC), each pixel's depth range starting
    where its ray enters the hull, so only hollows the silhouettes cannot show are searched. A
    depth is kept only where the window has texture, one depth clearly beats every other, and
@@ -41,11 +43,10 @@ class ReconstructionOptions:
     photos_per_turn: int = 0          # along the turntable (0: one ring); CALIBRATED: cameras given
     silhouette_threshold: float = 0.12  # colour distance to the backdrop, 0..1
     hull_resolution: int = 160        # voxels along the longest side of the figure's box
-    # share of the views that may disagree on a hull point (_hull_values): 1/12 makes more photos
-    # only help on the Middlebury rings, but widens the clay figure's hull a little and keeps the
-    # flat junk beside the feet of a figure on a turntable (few views carve it there), so it waits
-    # for the ground's removal; 0: every view carves
-    hull_dissent: float = 0.0
+    # share of the views whose doubtful silhouette pixels may call a hull point outside while it
+    # stays (_hull_values), so one photo that misses a dark crevice cannot cut it away; the clear
+    # backdrop always carves (1/12 of all votes widened the booth biped's hull 0.21 -> 0.58 %)
+    hull_dissent: float = 1 / 12
     remove_ground: bool = True        # cut the figure off the ground it stands on (ground_height)
     stereo: bool = True               # False: the visual hull alone
     stereo_scale: int = 2             # depth maps at 1/stereo_scale of the photo size
@@ -143,6 +144,7 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
     warnings = []
     known_masks = {} if masks is None else {p: np.asarray(m, dtype=bool) for p, m in zip(paths, masks)}
     given_masks = bool(known_masks)
+    doubts = {}  # per photo, its silhouette's doubtful pixels (a given mask has none)
 
     steps.begin("cameras", "Solving cameras")
     if cameras is not None:
@@ -162,7 +164,8 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
             warnings.append(check.verdict)
     else:
         if options.mode == "TURNTABLE" and not known_masks:  # the backdrop stands still while the figure turns: ignore it
-            known_masks = {p: silhouette(read_photo(p), options.silhouette_threshold) for p in paths}
+            for p in paths:
+                known_masks[p], doubts[p] = silhouette(read_photo(p), options.silhouette_threshold, doubtful=True)
         cams, reprojection = solve_cameras(paths, photos, options, steps,
                                            [known_masks[p] for p in paths] if known_masks else None)
         if options.mode == "TURNTABLE" and len(cams) < 0.7 * len(paths):
@@ -198,9 +201,11 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
 
     steps.begin("silhouettes", "Separating the figure from the backdrop")
     images = [read_photo(c["path"]) for c in cams]
-    masks = [known_masks.get(c["path"]) for c in cams]
-    masks = [silhouette(image, options.silhouette_threshold) if mask is None else mask
-             for image, mask in zip(images, masks)]
+    for c, image in zip(cams, images):
+        if c["path"] not in known_masks:
+            known_masks[c["path"]], doubts[c["path"]] = silhouette(image, options.silhouette_threshold, doubtful=True)
+    masks = [known_masks[c["path"]] for c in cams]
+    doubts = [doubts.get(c["path"], np.zeros_like(m)) for c, m in zip(cams, masks)]
     if min(m.mean() for m in masks) < 1e-4:
         raise EStopError("In some photos nothing stands out from the backdrop: lower the silhouette threshold "
                          "or shoot on a plainer backdrop.")
@@ -208,8 +213,9 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
         masks = settle_silhouette_holes(cams, masks)
 
     steps.begin("hull", "Carving the visual hull")
-    grid = figure_grid(cams, masks, options.hull_resolution, options.hull_dissent)
-    hull = hull_field(grid, cams, masks, options.hull_dissent)
+    loose = [m | d for m, d in zip(masks, doubts)]
+    grid = figure_grid(cams, masks, options.hull_resolution, options.hull_dissent, loose)
+    hull = hull_field(grid, cams, masks, options.hull_dissent, loose)
     if (hull < 0).sum() < 8:
         raise EStopError("The silhouettes do not agree on any volume: check the cameras (or the capture mode) "
                          "and the silhouette threshold.")
@@ -221,8 +227,9 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
             if textured is not None:  # a turntable mat: carve again without it, and cut at its plane
                 flat, plane = textured
                 masks = [_main_parts(m & ~f) for m, f in zip(masks, flat)]
-                grid = figure_grid(cams, masks, options.hull_resolution, options.hull_dissent)
-                hull = hull_field(grid, cams, masks, options.hull_dissent)
+                loose = [(m | d) & ~f for m, d, f in zip(masks, doubts, flat)]
+                grid = figure_grid(cams, masks, options.hull_resolution, options.hull_dissent, loose)
+                hull = hull_field(grid, cams, masks, options.hull_dissent, loose)
             hull = cut_below_ground(grid, hull, plane)
     field_ = np.clip(hull / grid.truncation, -1.0, 1.0)
     if options.stereo and options.colmap_binary:
@@ -514,7 +521,7 @@ def _chroma(rgb, backdrop):
     return np.linalg.norm(rgb / np.maximum(total, 1e-6) - backdrop / backdrop.sum(), axis=-1)
 
 
-def silhouette(image, threshold=0.12):
+def silhouette(image, threshold=0.12, doubtful=False):
     """Where the figure is: pixels whose colour is further than ``threshold`` (0..1) from the
     backdrop's (the median colour of the photo's border) and not a shadow on it, with the pixels of
     the figure's hue joined to them (its washed-out lit side on a pale backdrop), small holes
@@ -523,7 +530,11 @@ def silhouette(image, threshold=0.12):
 
     An edge pixel is half figure when its distance is half the figure's there, whatever the
     threshold: so along the outline each pixel is cut at half the mean distance of the figure
-    pixels around it, which keeps the outline where it is for low- and high-contrast figures."""
+    pixels around it, which keeps the outline where it is for low- and high-contrast figures.
+
+    ``doubtful``: also return the pixels left out that are nearer the threshold than the backdrop
+    (a shadowed crevice on a black backdrop, a pale patch on a white one; not shadows on the
+    backdrop), which the hull lets other views outvote."""
     from scipy import ndimage
 
     rgb = np.asarray(image, dtype=np.float32) / 255.0
@@ -534,6 +545,7 @@ def silhouette(image, threshold=0.12):
     backdrop = np.median(border, axis=0)
     distance = np.linalg.norm(rgb - backdrop, axis=2) / np.sqrt(3.0)
     mask = distance > threshold
+    shadow = np.zeros_like(mask)
     if mask.any() and backdrop.sum() > 0.3:  # (a black backdrop shows no shadows)
         # A shadow on the backdrop (on the turntable round the feet) is the backdrop's colour,
         # darker: its chromaticity is the backdrop's, where the figure's own is further off. A figure
@@ -546,13 +558,18 @@ def silhouette(image, threshold=0.12):
         smooth = mask & (spread < 0.04)
         hued = 0.25 * np.median(chroma[smooth if smooth.sum() > 0.1 * mask.sum() else mask])
         ratio = total / backdrop.sum()
-        mask &= ~((chroma < hued) & (ratio > 0.5) & (ratio < 1.0))
+        # Beside the figure its light tints the shadow (the contact shadow between two feet: a third
+        # of the figure's chroma): a pixel clearly darker than the backdrop is shadow when its hue is
+        # nearer the backdrop's than the figure's. Nearly as bright as the backdrop, it may be the
+        # washed-out lit side, which keeps the stricter rule.
+        shadow = (ratio > 0.5) & (ratio < 1.0) & ((chroma < hued) | ((chroma < 2 * hued) & (ratio < 0.9)))
+        mask &= ~shadow
         # The key light washes a pale figure's lit side out nearly to a white backdrop's colour (cream
         # clay lost 6 % of its outline as bays, and the hull a slice on that side from every view). Its
         # hue stays the figure's, which neither the backdrop nor a shadow on it has: such pixels
         # joined to the figure are figure. The floor is above the backdrop's own colour noise.
         noise = np.percentile(_chroma(border, backdrop), 99)
-        mask = ndimage.binary_propagation(mask, mask=mask | (chroma > max(hued, 4.0 * noise, 0.01)))
+        mask = ndimage.binary_propagation(mask, mask=mask | ((chroma > max(hued, 4.0 * noise, 0.01)) & ~shadow))
     edge = ndimage.binary_dilation(mask, _disk(1)) & ~ndimage.binary_erosion(mask, _disk(1))
     core = (mask & ~edge).astype(np.float32)
     around = ndimage.uniform_filter(distance * core, 7) / np.maximum(ndimage.uniform_filter(core, 7), 1e-6)
@@ -563,7 +580,10 @@ def silhouette(image, threshold=0.12):
     if count:
         sizes = np.bincount(holes.ravel())[1:]
         mask |= np.isin(holes, 1 + np.flatnonzero(sizes < 0.01 * mask.sum()))
-    return _main_parts(mask)
+    mask = _main_parts(mask)
+    if doubtful:
+        return mask, ~mask & ~shadow & (distance > 0.5 * threshold)
+    return mask
 
 
 def _main_parts(mask):
@@ -707,47 +727,55 @@ def _silhouette_distance_at(cam, distance, X):
     return d, inside
 
 
-def _hull_values(X, cams, distances, min_views=2, dissent=0.0):
+def _hull_values(X, cams, distances, min_views=2, dissent=0.0, loose=None):
     """Visual hull field at points ``X``: the largest silhouette distance over the views (world
     units, positive outside); points seen by fewer than ``min_views`` photos count as outside.
 
     ``dissent``: the share of the views that see a point that may call it outside while it stays
     in the hull (the value is then the largest but that many): none with few photos (each one
     carves what only it sees), one per 1 / ``dissent`` views, so one photo whose silhouette misses
-    part of the figure (a dark crevice, a highlight on pale clay) cannot cut it away."""
+    part of the figure (a dark crevice, a highlight on pale clay) cannot cut it away.
+    ``loose``: per view, the distances to its silhouette with its doubtful pixels added
+    (``silhouette``'s): only those pixels may then be outvoted, while the clear backdrop (the gap
+    between two legs that one view alone sees through) carves from any view."""
     most = int(len(cams) * dissent)
     top = np.full((most + 1, len(X)), -np.inf)  # the most + 1 largest values, ascending
+    sure = np.full(len(X), -np.inf)
     seen = np.zeros(len(X), dtype=np.int32)
-    for cam, distance in zip(cams, distances):
+    for k, (cam, distance) in enumerate(zip(cams, distances)):
         d, inside = _silhouette_distance_at(cam, distance, X)
-        if most:
-            top = np.sort(np.vstack([top, d]), axis=0)[1:]
-        else:
-            top[0] = np.maximum(top[0], d)
+        for row in top[::-1]:  # d into its place among the largest (a sort's cost, several times over)
+            larger = np.maximum(row, d)
+            d = np.minimum(row, d)
+            row[:] = larger
+        if loose is not None:
+            sure = np.maximum(sure, _silhouette_distance_at(cam, loose[k], X)[0])
         seen += inside
     # the views that do not see a point have no say: its dissent is a share of those that do
     allowed = (seen * dissent).astype(np.int64)
-    value = np.take_along_axis(top, (most - np.minimum(allowed, most))[None], axis=0)[0]
+    value = np.maximum(np.take_along_axis(top, (most - np.minimum(allowed, most))[None], axis=0)[0], sure)
     value[seen < min_views] = np.inf
     return value
 
 
-def figure_grid(cams, masks, resolution, dissent=0.0):
+def figure_grid(cams, masks, resolution, dissent=0.0, loose=None):
     """A voxel grid around the figure: a coarse carve in the region all cameras look at, then
-    that carve's bounding box with a margin, at ``resolution`` voxels along its longest side."""
+    that carve's bounding box with a margin, at ``resolution`` voxels along its longest side;
+    ``dissent``, ``loose`` (silhouettes with their doubtful pixels): see ``_hull_values``."""
     centres = np.array([_centre(c) for c in cams])
     focus = _focus(cams)
     distance = np.median(np.linalg.norm(centres - focus, axis=1))
     half_fov = min(np.arctan(0.5 * min(c["width"], c["height"]) / c["K"][0, 0]) for c in cams)
     half = distance * np.tan(half_fov) * 1.2
     distances = [_signed_pixel_distance(m) for m in masks]
+    loose = None if loose is None else [_signed_pixel_distance(m) for m in loose]
     lo, hi = focus - half, focus + half
     for _ in range(2):  # carve coarsely, shrink the box to what is left, once more
         n = 48
         spacing = (hi - lo).max() / (n - 1)
         grid = VoxelGrid(lo, spacing, tuple(np.maximum(2, np.ceil((hi - lo) / spacing).astype(int) + 1)))
         X = grid.points()
-        inside = _hull_values(X, cams, distances, dissent=dissent) < 0
+        inside = _hull_values(X, cams, distances, dissent=dissent, loose=loose) < 0
         if not inside.any():
             raise EStopError("The silhouettes do not agree on any volume: check the cameras (or the capture mode) "
                              "and the silhouette threshold.")
@@ -755,19 +783,21 @@ def figure_grid(cams, masks, resolution, dissent=0.0):
     spacing = (hi - lo).max() / resolution
     lo, hi = lo - 3 * spacing, hi + 3 * spacing
     grid = VoxelGrid(lo, spacing, tuple(np.ceil((hi - lo) / spacing).astype(int) + 1))
-    grid.distances = distances
+    grid.distances, grid.loose = distances, loose
     return grid
 
 
-def hull_field(grid, cams, masks, dissent=0.0, chunk=1 << 20):
-    """The visual hull's field over the grid (world units, positive outside); ``dissent``: see
-    ``_hull_values``."""
+def hull_field(grid, cams, masks, dissent=0.0, loose=None, chunk=1 << 20):
+    """The visual hull's field over the grid (world units, positive outside); ``dissent``,
+    ``loose``: see ``_hull_values``."""
     distances = getattr(grid, "distances", None) or [_signed_pixel_distance(m) for m in masks]
+    if loose is not None:
+        loose = getattr(grid, "loose", None) or [_signed_pixel_distance(m) for m in loose]
     total = int(np.prod(grid.shape))
     out = np.empty(total)
     for start in range(0, total, chunk):
         index = np.arange(start, min(total, start + chunk))
-        out[index] = _hull_values(grid.points(index), cams, distances, dissent=dissent)
+        out[index] = _hull_values(grid.points(index), cams, distances, dissent=dissent, loose=loose)
     out = np.minimum(out, 10 * grid.spacing)
     _close_box(grid, out, 10 * grid.spacing)
     return out

@@ -147,10 +147,11 @@ def middlebury():
             continue
         cameras = read_middlebury_cameras(SHARED / name / par)
         box = middlebury_box(SHARED / name / "README.txt")
+        scores = {}
         for count in (8, 12, 16):
             seen = [cameras[i] for i in np.round(np.linspace(0, len(cameras), count, endpoint=False)).astype(int)]
             for method, settings in (("visual hull", dict(stereo=False)),
-                                     ("hull, consensus", dict(stereo=False, hull_dissent=1 / 12)),
+                                     ("hull, all carve", dict(stereo=False, hull_dissent=0.0)),
                                      ("stereo", dict(stereo=True))):
                 start = time.perf_counter()
                 options = ReconstructionOptions(mode="CALIBRATED", silhouette_threshold=0.19, **settings)
@@ -160,6 +161,11 @@ def middlebury():
                 ious = middlebury_view_ious(Vc, Fc, cameras, box)
                 print(f"{name:18s} {count:6d} {method:18s} {np.mean(ious):8.4f} {np.min(ious):8.4f} {elapsed:7.1f}",
                       flush=True)
+                scores.setdefault(method, []).append(np.mean(ious))
+        for method, ious in scores.items():
+            drop = max(max(ious[:k]) - ious[k] for k in range(1, len(ious)))
+            print(f"target {name} {method}: more photos lose at most 0.003 IoU: {drop:.4f} -> "
+                  f"{'met' if drop <= 0.003 else 'MISSED'}")
 
 
 def memory(count=60, width=1632, height=1224):

@@ -54,6 +54,44 @@ def test_silhouettes_leave_out_shadows_on_the_backdrop_but_keep_dark_paint_and_g
         assert mask[shadow].mean() > 0.95 if grey else mask[shadow].mean() < 0.01
 
 
+def test_silhouettes_leave_out_a_contact_shadow_tinted_by_the_figure_but_keep_its_own_shade():
+    from core.reconstruct import _chroma
+
+    backdrop = np.array((0.93, 0.94, 0.95))
+    clay = np.array((0.85, 0.45, 0.3))
+    ys, xs = np.mgrid[0:240, 0:320]
+    figure = np.hypot(xs - 160, ys - 100) < 50
+    shade = figure & (xs < 140)  # the figure's own dark side: its hue, a third of the light
+    contact = (np.hypot((xs - 160) / 60, (ys - 160) / 14) < 1) & ~figure  # lit by light off the clay
+    photo = np.empty((240, 320, 3))
+    photo[:] = backdrop
+    photo[figure] = clay
+    photo[shade] = clay / 3
+    tinted = 0.75 * (2 / 3 * backdrop + 1 / 3 * clay * backdrop.sum() / clay.sum())
+    photo[contact] = tinted
+    photo = np.rint(255 * photo).astype(np.uint8)
+    share = _chroma(tinted, backdrop) / _chroma(clay, backdrop)
+    mask = silhouette(photo, 0.12)
+    print(f"shadow at {share:.2f} of the figure's chroma: {100 * mask[contact].mean():.2f} % taken for figure, "
+          f"{100 * mask[figure].mean():.2f} % of the figure kept")
+    assert 0.3 < share < 0.4  # was all taken for figure, as the booth's contact shadows between two feet
+    beyond_outline = contact & (np.hypot(xs - 160, ys - 100) > 52)  # the outline's pixels are half each
+    assert mask[beyond_outline].mean() < 0.01 and mask[contact].mean() < 0.03
+    assert mask[figure].mean() > 0.995 and mask[shade].all()
+
+
+def test_silhouettes_mark_a_dim_crevice_on_a_black_backdrop_doubtful_and_not_the_backdrop():
+    ys, xs = np.mgrid[0:240, 0:320]
+    figure = np.hypot(xs - 160, ys - 120) < 60
+    crevice = figure & (abs(xs - 205) < 8) & (ys > 120)  # a shadowed cut into the outline: under the threshold
+    photo = np.zeros((240, 320, 3))
+    photo[figure] = 0.7
+    photo[crevice] = 0.12
+    mask, doubt = silhouette(np.rint(255 * photo).astype(np.uint8), 0.19, doubtful=True)
+    assert mask[crevice].mean() < 0.01 and doubt[crevice].mean() > 0.99
+    assert not doubt[~figure].any() and not (mask & doubt).any()
+
+
 def test_silhouettes_keep_a_pale_figures_washed_out_lit_side_but_not_a_pale_grey_beside_it():
     rng = np.random.default_rng(4)
     backdrop = np.array((0.99, 0.99, 0.985))
@@ -225,7 +263,18 @@ def test_a_consensus_hull_keeps_what_one_bad_silhouette_cuts_away():
         grid = figure_grid(cameras, masks, 64, dissent)
         return (hull_field(grid, cameras, masks, dissent) < 0).sum() * grid.spacing ** 3
 
+    def doubtful_volume(masks, doubts):  # only the doubtful pixels may be outvoted, by 2 of 24
+        loose = [m | d for m, d in zip(masks, doubts)]
+        grid = figure_grid(cameras, masks, 64, 1 / 12, loose)
+        return (hull_field(grid, cameras, masks, 1 / 12, loose) < 0).sum() * grid.spacing ** 3
+
     true_hull = volume(masks, 0.0)
+    missed = [b != m for b, m in zip(bad, masks)]
+    none = [np.zeros_like(m) for m in masks]
+    kept, cut, clean = doubtful_volume(bad, missed), doubtful_volume(bad, none), doubtful_volume(masks, none)
+    print(f"doubtful pixels outvoted: the bad photo's {kept:.4f}; the bad photo's as clear backdrop {cut:.4f}, "
+          f"exact silhouettes {clean:.4f}")
+    assert kept > 0.97 * true_hull and cut < 0.8 * true_hull and clean == true_hull
     strict, consensus, price = volume(bad, 0.0), volume(bad, 1 / 12), volume(masks, 1 / 12)
     print(f"hull volume: exact silhouettes {true_hull:.4f} ({price:.4f} with consensus), one bad photo "
           f"{strict:.4f}, with consensus {consensus:.4f}")
