@@ -719,12 +719,22 @@ def _silhouette_distance_at(cam, distance, X):
     """One view's say on points ``X``: its signed silhouette distance (``_signed_pixel_distance``)
     there in world units at the point's depth, -inf where the photo does not see the point; and
     where it sees them."""
-    u, v, z = _project(cam, X)
-    h, w = distance.shape
-    inside = (z > 0) & (u >= 0) & (v >= 0) & (u <= w - 1) & (v <= h - 1)
-    d = np.full(len(X), -np.inf)
-    d[inside] = _sample_image(distance, u[inside], v[inside]) * z[inside] / cam["K"][0, 0]
+    (d,), inside = _silhouette_distances_at(cam, (distance,), X)
     return d, inside
+
+
+def _silhouette_distances_at(cam, distances, X):
+    """``_silhouette_distance_at`` for several distance maps of one photo, from one projection."""
+    u, v, z = _project(cam, X)
+    h, w = distances[0].shape
+    inside = (z > 0) & (u >= 0) & (v >= 0) & (u <= w - 1) & (v <= h - 1)
+    u, v, z = u[inside], v[inside], z[inside]
+    out = []
+    for distance in distances:
+        d = np.full(len(X), -np.inf)
+        d[inside] = _sample_image(distance, u, v) * z / cam["K"][0, 0]
+        out.append(d)
+    return out, inside
 
 
 def _hull_values(X, cams, distances, min_views=2, dissent=0.0, loose=None):
@@ -743,13 +753,14 @@ def _hull_values(X, cams, distances, min_views=2, dissent=0.0, loose=None):
     sure = np.full(len(X), -np.inf)
     seen = np.zeros(len(X), dtype=np.int32)
     for k, (cam, distance) in enumerate(zip(cams, distances)):
-        d, inside = _silhouette_distance_at(cam, distance, X)
+        (d, *with_doubts), inside = _silhouette_distances_at(cam, (distance,) if loose is None else
+                                                             (distance, loose[k]), X)
         for row in top[::-1]:  # d into its place among the largest (a sort's cost, several times over)
             larger = np.maximum(row, d)
             d = np.minimum(row, d)
             row[:] = larger
-        if loose is not None:
-            sure = np.maximum(sure, _silhouette_distance_at(cam, loose[k], X)[0])
+        if with_doubts:
+            sure = np.maximum(sure, with_doubts[0])
         seen += inside
     # the views that do not see a point have no say: its dissent is a share of those that do
     allowed = (seen * dissent).astype(np.int64)
