@@ -6,6 +6,8 @@ pocket no silhouette shows) photographed on a turntable in a white booth by Cycl
 exposure and white balance drifting): per figure the hull, the stereo and the hull carved from the
 figure's exact silhouettes, Chamfer and F@0.3 % above the ground, the junk share of the area and
 the time (renders cached in .cache/renders).
+(0b) The same figures photographed with 12, 24 and 36 photos: more photos must not make the
+hull or the stereo worse (Chamfer within 2 % of the best of fewer photos).
 (1) The clay figure (open mouth, eye sockets, belly pocket: hollows no silhouette shows), rendered
 by Blender from two rings of 18 cameras at 1024x768: Chamfer distance and F-score at 0.3 % of the
 diagonal against the true mesh, in Free and Turntable capture (cameras solved from the photos; the
@@ -137,6 +139,38 @@ def booth_family(width, height, rings, figures=CLAY_FAMILY, modes=("CALIBRATED",
     return rows
 
 
+def photo_counts(width, height, counts=(12, 24, 36), figures=CLAY_FAMILY, seed=0):
+    """Each figure photographed with 12, 24 and 36 photos (two rings, 15 and 40 degrees, half of
+    them each), its Calibrated hull and stereo: adding photos must not make them worse."""
+    print(f"(0b) photo counts: {', '.join(map(str, counts))} photos at {width}x{height} in two rings, Calibrated; "
+          "Chamfer % / F@0.3 % above the ground, junk % of the area")
+    print(f"{'figure':24s} {'photos':>6s} {'method':12s} {'Chamfer %':>9s} {'F@0.3%':>7s} {'junk %':>7s} "
+          f"{'time s':>7s}")
+    chamfers = {}
+    for build, surface in figures:
+        V, F, colours = clay_figure(build, surface, seed)
+        name = f"{build}/{surface}"
+        for count in counts:
+            cameras = booth_photos(V, F, colours, width, height, ((15.0, count // 2), (40.0, count // 2)), seed=seed)
+            for method in ("visual hull", "stereo"):
+                start = time.perf_counter()
+                result = reconstruct([c["path"] for c in cameras], cameras,
+                                     ReconstructionOptions(mode="CALIBRATED", stereo=method == "stereo"))
+                elapsed = time.perf_counter() - start
+                chamfer, f, junk = score_figure(result.vertices, result.faces, V, F)
+                print(f"{name:24s} {count:6d} {method:12s} {chamfer:9.3f} {f:7.3f} {junk:7.2f} {elapsed:7.1f}",
+                      flush=True)
+                chamfers.setdefault((name, method), []).append(chamfer)
+    for method in ("visual hull", "stereo"):
+        # a count's loss: how far its Chamfer is above the best of the fewer photos before it
+        losses = {name: max(0.0, *(c[k] / min(c[:k]) - 1 for k in range(1, len(c))))
+                  for (name, m), c in chamfers.items() if m == method}
+        name = max(losses, key=losses.get)
+        print(f"target {method}: more photos lose at most 2 % Chamfer: median "
+              f"{100 * np.median(list(losses.values())):.1f} %, worst {100 * losses[name]:.1f} % ({name}) -> "
+              f"{'met' if losses[name] <= 0.02 else 'MISSED'}")
+
+
 def middlebury():
     print("(2) Middlebury rings with their cameras: 8, 12 and 16 photos in (evenly spread), the mesh's "
           "silhouette IoU in all 16 views")
@@ -197,6 +231,7 @@ if __name__ == "__main__":
     worse = [(name, mode) for name, mode, method, chamfer, *_ in family if method == "stereo"
              and chamfer > 1.0001 * next(c for n, m, me, c, *_ in family if (n, m, me) == (name, mode, "visual hull"))]
     print(f"target: stereo's Chamfer <= the hull's on every figure -> {'met' if not worse else f'MISSED on {worse}'}")
+    photo_counts(*((480, 360) if quick else (1024, 768)))
     rows = synthetic(*((512, 384) if quick else (1024, 768)), rings=((12.0, 18), (38.0, 18)))
     for mode in ("FREE", "TURNTABLE"):
         chamfer, f, elapsed = rows[mode, True]
