@@ -753,20 +753,29 @@ def _hull_values(X, cams, distances, min_views=2, dissent=0.0, loose=None):
     sure = np.full(len(X), -np.inf)
     seen = np.zeros(len(X), dtype=np.int32)
     for k, (cam, distance) in enumerate(zip(cams, distances)):
-        (d, *with_doubts), inside = _silhouette_distances_at(cam, (distance,) if loose is None else
-                                                             (distance, loose[k]), X)
+        doubtful = loose is not None and loose[k] is not distance  # (a view without doubts shares its map)
+        (d, *with_doubts), inside = _silhouette_distances_at(cam, (distance, loose[k]) if doubtful else
+                                                             (distance,), X)
+        if loose is not None:
+            sure = np.maximum(sure, with_doubts[0] if doubtful else d)
         for row in top[::-1]:  # d into its place among the largest (a sort's cost, several times over)
             larger = np.maximum(row, d)
             d = np.minimum(row, d)
             row[:] = larger
-        if with_doubts:
-            sure = np.maximum(sure, with_doubts[0])
         seen += inside
     # the views that do not see a point have no say: its dissent is a share of those that do
     allowed = (seen * dissent).astype(np.int64)
     value = np.maximum(np.take_along_axis(top, (most - np.minimum(allowed, most))[None], axis=0)[0], sure)
     value[seen < min_views] = np.inf
     return value
+
+
+def _loose_distances(masks, loose, distances):
+    """The distance maps of the ``loose`` silhouettes (``_hull_values``): a view whose silhouette has
+    no doubtful pixels (every given mask) shares its strict map, which the hull then samples once."""
+    if loose is None:
+        return None
+    return [d if np.array_equal(m, l) else _signed_pixel_distance(l) for m, l, d in zip(masks, loose, distances)]
 
 
 def figure_grid(cams, masks, resolution, dissent=0.0, loose=None):
@@ -779,7 +788,7 @@ def figure_grid(cams, masks, resolution, dissent=0.0, loose=None):
     half_fov = min(np.arctan(0.5 * min(c["width"], c["height"]) / c["K"][0, 0]) for c in cams)
     half = distance * np.tan(half_fov) * 1.2
     distances = [_signed_pixel_distance(m) for m in masks]
-    loose = None if loose is None else [_signed_pixel_distance(m) for m in loose]
+    loose = _loose_distances(masks, loose, distances)
     lo, hi = focus - half, focus + half
     for _ in range(2):  # carve coarsely, shrink the box to what is left, once more
         n = 48
@@ -803,7 +812,7 @@ def hull_field(grid, cams, masks, dissent=0.0, loose=None, chunk=1 << 20):
     ``loose``: see ``_hull_values``."""
     distances = getattr(grid, "distances", None) or [_signed_pixel_distance(m) for m in masks]
     if loose is not None:
-        loose = getattr(grid, "loose", None) or [_signed_pixel_distance(m) for m in loose]
+        loose = getattr(grid, "loose", None) or _loose_distances(masks, loose, distances)
     total = int(np.prod(grid.shape))
     out = np.empty(total)
     for start in range(0, total, chunk):
