@@ -44,9 +44,11 @@ class ReconstructionOptions:
     silhouette_threshold: float = 0.12  # colour distance to the backdrop, 0..1
     hull_resolution: int = 160        # voxels along the longest side of the figure's box
     # share of the views whose doubtful silhouette pixels may call a hull point outside while it
-    # stays (_hull_values), so one photo that misses a dark crevice cannot cut it away; the clear
-    # backdrop always carves (1/12 of all votes widened the booth biped's hull 0.21 -> 0.58 %)
-    hull_dissent: float = 1 / 12
+    # stays (_hull_values), so a few photos that miss a dark crevice cannot cut it away; the clear
+    # backdrop always carves (1/12 of all votes widened the booth biped's hull 0.21 -> 0.58 %). At
+    # 1/12 the Middlebury temple lost IoU from 12 to 16 photos (0.942 -> 0.935: each shadowed part is
+    # dim in several views); at 1/6 0.946 -> 0.944, the booth figures' hulls within 0.002 % Chamfer
+    hull_dissent: float = 1 / 6
     remove_ground: bool = True        # cut the figure off the ground it stands on (ground_height)
     stereo: bool = True               # False: the visual hull alone
     stereo_scale: int = 2             # depth maps at 1/stereo_scale of the photo size

@@ -148,8 +148,8 @@ def test_the_middlebury_dino_from_its_odd_views_matches_the_silhouettes_of_the_e
     ious, result = novel_view_ious("dinoSparseRing", "dinoSR_par.txt")
     # the published calibration fits the photos: their SIFT points triangulate within a pixel
     assert result.reprojection_error < 1.0 and not result.warnings
-    # measured 0.91 (min 0.85): eight views 45 degrees apart leave the hull wide between them, and
-    # the untextured plaster gives stereo nothing to match (issue 4's target of 0.965 is not met)
+    # measured 0.918 (min 0.843): eight views 45 degrees apart leave the hull wide between them, and
+    # the untextured plaster gives stereo nothing to match (issue 4's target of 0.965 is withdrawn)
     assert ious.mean() >= 0.90 and ious.min() > 0.83
 
 
@@ -158,7 +158,7 @@ def test_stereo_on_the_sparse_temple_ring_keeps_what_the_hull_has():
     """Pure numpy, scipy and pycolmap (no Blender): run on the Blender 5.2 line only."""
     hull, _ = novel_view_ious("templeSparseRing", "templeSR_par.txt", stereo=False)
     stereo, _ = novel_view_ious("templeSparseRing", "templeSR_par.txt")
-    # measured: hull 0.922, stereo 0.922; when any one depth map could carve, stereo's mismatches
+    # measured: hull 0.936, stereo 0.936; when any one depth map could carve, stereo's mismatches
     # at 45 degrees cut into the columns and steps (0.911, every unseen view below the hull's)
     assert stereo.mean() >= hull.mean() - 0.003 and (stereo >= hull - 0.005).all()
 
