@@ -484,7 +484,8 @@ def test_turntable_coherence_peaks_at_the_true_rings_and_its_cache_changes_nothi
 @pytest.mark.one_line
 def test_the_turntable_fit_explains_a_ring_in_order_and_not_one_out_of_order():
     """The fit's coherence is what the 'unreliable cameras' warning reads (below 0.85): a ring of
-    exact silhouettes in photo order fits its equal steps; the same photos shuffled fit none."""
+    exact silhouettes in photo order fits its equal steps; the same photos shuffled fit none. The
+    focal length comes from the outlines' tangency (the coarse hull's coherence alone: 15 % off)."""
     from core.metrics import mesh_mask
     from core.procedural import clay_figure
     from core.turntable import ring_of_cameras, turntable_cameras
@@ -497,7 +498,7 @@ def test_the_turntable_fit_explains_a_ring_in_order_and_not_one_out_of_order():
     shuffled = turntable_cameras([masks[i] for i in (0, 3, 1, 6, 2, 7, 5, 4)], 8)
     print(f"coherence in order {fit.coherence:.3f} (elevation {fit.elevations[0]:.1f}, focal {fit.focal_px:.0f} px); "
           f"shuffled {shuffled.coherence:.3f}")
-    assert fit.coherence > 0.88 and abs(fit.elevations[0] - 20.0) < 3.0
+    assert fit.coherence > 0.88 and abs(fit.elevations[0] - 20.0) < 1.0 and abs(fit.focal_px / 400.0 - 1) < 0.05
     assert shuffled.coherence < 0.85
 
 

@@ -155,4 +155,5 @@ def test_turntable_cameras_of_plain_clay_come_from_the_steps_and_the_silhouettes
     # (worst 0.85 %) off on one machine and 1.82 % (worst 2.16 %) on another, from the same code
     # and packages: the fit follows small changes in the rendered photos. Scoring each ray by how
     # near it passes the hull (not hit or miss): 0.62 % (worst 0.72 %), hull 0.329 % against 0.324 %.
-    assert error.max() < 0.03 * diagonal and turntable <= 1.1 * calibrated
+    # Polished by the outlines' tangency: 0.30 % (worst 0.31 %), hull 0.301 % against 0.299 %.
+    assert error.max() < 0.02 * diagonal and turntable <= 1.1 * calibrated
