@@ -3,9 +3,10 @@
 (0) The booth family: six procedural clay figures of different builds (core.procedural.CLAY_FAMILY:
 plain clay with faint noise, one painted, one with dark paint; each with a mouth, eye sockets and a
 pocket no silhouette shows) photographed on a turntable in a white booth by Cycles (soft shadows,
-exposure and white balance drifting): per figure the hull, the stereo and the hull carved from the
-figure's exact silhouettes, Chamfer and F@0.3 % above the ground, the junk share of the area and
-the time (renders cached in .cache/renders).
+exposure and white balance drifting): per figure and mode (Calibrated, Turntable with its known
+steps, Free with the figure on the printed mat) the hull and the stereo, beside the hull carved
+from the figure's exact silhouettes, Chamfer and F@0.3 % above the ground, the junk share of the
+area and the time (renders cached in .cache/renders); then the issue's targets, worst beside median.
 (0b) The same figures photographed with 12, 24 and 36 photos: more photos must not make the
 hull or the stereo worse (Chamfer within 2 % of the best of fewer photos).
 (1) The clay figure (open mouth, eye sockets, belly pocket: hollows no silhouette shows), rendered
@@ -41,12 +42,14 @@ from core.cleanup import clean_mesh  # noqa: E402
 from core.meshcheck import bounding_box_diagonal  # noqa: E402
 from core.metrics import compare_surfaces, middlebury_box, middlebury_view_ious, surface_samples  # noqa: E402
 from core.procedural import clay_character  # noqa: E402
+from core.errors import EStopError  # noqa: E402
 from core.reconstruct import ReconstructionOptions, reconstruct  # noqa: E402
 from booth_scene import booth_photos, exact_masks  # noqa: E402
 from turntable_scene import render_turntable, ring_cameras  # noqa: E402
 from core.procedural import CLAY_FAMILY, clay_figure  # noqa: E402
 
 SHARED = ROOT.parent / "shared" / "data" / "middlebury"
+MODE_NAMES = {"CALIBRATED": "CALIBRATED", "TURNTABLE": "TURNTABLE", "FREE": "FREE+MAT"}
 
 
 def centres(cameras):
@@ -122,21 +125,63 @@ def booth_family(width, height, rings, figures=CLAY_FAMILY, modes=("CALIBRATED",
     for build, surface in figures:
         V, F, colours = clay_figure(build, surface, seed)
         cameras = booth_photos(V, F, colours, width, height, rings, seed=seed)
-        paths = [c["path"] for c in cameras]
+        # Free capture of a plain figure needs the printed mat under it (SIFT finds too little on clay)
+        on_mat = booth_photos(V, F, colours, width, height, rings, seed=seed, mat=True) if "FREE" in modes else None
         name = f"{build}/{surface}"
         runs = [("CALIBRATED", "exact hull", dict(stereo=False), exact_masks(cameras))]
         runs += [(mode, method, dict(stereo=method == "stereo"), None)
                  for mode in modes for method in ("visual hull", "stereo")]
         for mode, method, settings, masks in runs:
+            shots = on_mat if mode == "FREE" else cameras
+            paths = [c["path"] for c in shots]
             options = ReconstructionOptions(mode=mode, photos_per_turn=rings[0][1], **settings)
             start = time.perf_counter()
-            result = reconstruct(paths, cameras if mode == "CALIBRATED" else None, options, masks=masks)
+            try:
+                result = reconstruct(paths, shots if mode == "CALIBRATED" else None, options, masks=masks)
+            except EStopError as error:
+                print(f"{name:24s} {MODE_NAMES[mode]:11s} {method:12s} failed: {error}", flush=True)
+                rows.append((name, mode, method, np.inf, 0.0, np.inf, time.perf_counter() - start))
+                continue
             elapsed = time.perf_counter() - start
-            X = result.vertices if mode == "CALIBRATED" else into_truth_frame(result, cameras, V, F)
+            X = result.vertices if mode == "CALIBRATED" else into_truth_frame(result, shots, V, F)
             chamfer, f, junk = score_figure(X, result.faces, V, F)
-            print(f"{name:24s} {mode:11s} {method:12s} {chamfer:9.3f} {f:7.3f} {junk:7.2f} {elapsed:7.1f}", flush=True)
+            print(f"{name:24s} {MODE_NAMES[mode]:11s} {method:12s} {chamfer:9.3f} {f:7.3f} {junk:7.2f} {elapsed:7.1f}",
+                  flush=True)
             rows.append((name, mode, method, chamfer, f, junk, elapsed))
     return rows
+
+
+def family_targets(rows):
+    """Issue 12's targets on every figure of the family, each with its worst case beside the median."""
+    chamfer = {(name, mode, method): c for name, mode, method, c, *_ in rows}
+    names = sorted({name for name, *_ in rows})
+    modes = sorted({mode for _, mode, *_ in rows}, key=list(MODE_NAMES).index)
+
+    def line(target, values, limit):
+        if not values:
+            return
+        worst = max(values, key=values.get)
+        print(f"target: {target}: median {np.median(list(values.values())):.3f}, worst {values[worst]:.3f} "
+              f"({' '.join(worst)}) -> {'met' if round(values[worst], 3) <= limit else 'MISSED'}")
+
+    line("our hull within 5 % of the exact-silhouette hull (ratio)", {
+        (n,): chamfer[n, "CALIBRATED", "visual hull"] / chamfer[n, "CALIBRATED", "exact hull"] for n in names}, 1.05)
+    for mode in modes:
+        line(f"{MODE_NAMES[mode]} stereo <= hull (ratio)", {
+            (n,): chamfer[n, mode, "stereo"] / chamfer[n, mode, "visual hull"] for n in names}, 1.0)
+        if mode != "CALIBRATED":
+            line(f"{MODE_NAMES[mode]} within 10 % of Calibrated (ratio)", {
+                (n, m): chamfer[n, mode, m] / chamfer[n, "CALIBRATED", m] for n in names
+                for m in ("visual hull", "stereo")}, 1.1)
+    plain = [n for n in names if n.endswith("/plain")]
+    line("plain clay: Calibrated stereo 10 % below the exact-silhouette hull (ratio <= 0.9)", {
+        (n,): chamfer[n, "CALIBRATED", "stereo"] / chamfer[n, "CALIBRATED", "exact hull"] for n in plain}, 0.9)
+    painted = {(n, MODE_NAMES[mode]): (c, f) for n, mode, method, c, f, *_ in rows
+               if method == "stereo" and n.endswith("/painted")}
+    line("painted: stereo Chamfer % <= 0.15", {k: c for k, (c, _) in painted.items()}, 0.15)
+    line("painted: stereo 1 - F <= 0.05", {k: 1 - f for k, (_, f) in painted.items()}, 0.05)
+    line("junk <= 2 % of the area", {(n, MODE_NAMES[mode], method): junk for n, mode, method, _, _, junk, _ in rows
+                                     if method != "exact hull"}, 2.0)
 
 
 def photo_counts(width, height, counts=(12, 24, 36), figures=CLAY_FAMILY, seed=0):
@@ -227,10 +272,8 @@ if __name__ == "__main__":
         os._exit(0)
     quick = "--quick" in sys.argv
     family = booth_family(*((480, 360) if quick else (1024, 768)), rings=((15.0, 12), (40.0, 12)) if quick
-                          else ((15.0, 18), (40.0, 18)), modes=("CALIBRATED", "TURNTABLE"))
-    worse = [(name, mode) for name, mode, method, chamfer, *_ in family if method == "stereo"
-             and chamfer > 1.0001 * next(c for n, m, me, c, *_ in family if (n, m, me) == (name, mode, "visual hull"))]
-    print(f"target: stereo's Chamfer <= the hull's on every figure -> {'met' if not worse else f'MISSED on {worse}'}")
+                          else ((15.0, 18), (40.0, 18)), modes=("CALIBRATED", "TURNTABLE", "FREE"))
+    family_targets(family)
     photo_counts(*((480, 360) if quick else (1024, 768)))
     rows = synthetic(*((512, 384) if quick else (1024, 768)), rings=((12.0, 18), (38.0, 18)))
     for mode in ("FREE", "TURNTABLE"):
