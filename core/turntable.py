@@ -284,7 +284,8 @@ def _tangency_polish(masks, cameras, per_turn, direction, rings, focal):
     elevation, then elevation, log distance, aim height and start per further ring; ``focal``:
     None when it is known (EXIF), else the start for it. The coherence's coarse hull left the focal
     length 1-5 % off on six booth figures (24 photos, no EXIF), and the turntable hull up to 1.8
-    times the calibrated one's Chamfer; the outlines' corners hold it within 0.8 %.
+    times the calibrated one's Chamfer; the outlines' corners hold the focal length within 1 %,
+    the hull within 3 % of the calibrated one.
 
     Returns ``(cameras, elevations, focal)``, or None when too few pairs see the figure clear of
     the baseline and the photo's border."""
