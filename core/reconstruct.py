@@ -228,8 +228,13 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
             textured = ground_pixels(cams, images, masks, plane, grid.spacing)
             if textured is not None:  # a turntable mat: carve again without it, and cut at its plane
                 flat, plane = textured
-                masks = [_main_parts(m & ~f) for m, f in zip(masks, flat)]
-                loose = [(m | d) & ~f for m, d, f in zip(masks, doubts, flat)]
+                if given_masks:
+                    masks = [_main_parts(m & ~f) for m, f in zip(masks, flat)]
+                    loose = [(m | d) & ~f for m, d, f in zip(masks, doubts, flat)]
+                else:  # separated again: the backdrop between two legs was a hole only while the mat closed it
+                    separated = [silhouette(image, options.silhouette_threshold, True, f) for image, f in zip(images, flat)]
+                    masks = settle_silhouette_holes(cams, [m for m, _ in separated])
+                    loose = [m | d for m, (_, d) in zip(masks, separated)]
                 grid = figure_grid(cams, masks, options.hull_resolution, options.hull_dissent, loose)
                 hull = hull_field(grid, cams, masks, options.hull_dissent, loose)
             hull = cut_below_ground(grid, hull, plane)
@@ -523,7 +528,7 @@ def _chroma(rgb, backdrop):
     return np.linalg.norm(rgb / np.maximum(total, 1e-6) - backdrop / backdrop.sum(), axis=-1)
 
 
-def silhouette(image, threshold=0.12, doubtful=False):
+def silhouette(image, threshold=0.12, doubtful=False, ground=None):
     """Where the figure is: pixels whose colour is further than ``threshold`` (0..1) from the
     backdrop's (the median colour of the photo's border) and not a shadow on it, with the pixels of
     the figure's hue joined to them (its washed-out lit side on a pale backdrop), small holes
@@ -536,11 +541,16 @@ def silhouette(image, threshold=0.12, doubtful=False):
 
     ``doubtful``: also return the pixels left out that are nearer the threshold than the backdrop
     (a shadowed crevice on a black backdrop, a pale patch on a white one; not shadows on the
-    backdrop), which the hull lets other views outvote."""
+    backdrop), which the hull lets other views outvote.
+
+    ``ground``: the pixels of a patterned ground (``ground_pixels``), taken out with the outline's
+    blur beside them before holes are filled: the backdrop seen between two legs above the mat is a
+    hole only while the mat closes it."""
     from scipy import ndimage
 
     rgb = np.asarray(image, dtype=np.float32) / 255.0
     h, w = rgb.shape[:2]
+    taken = np.zeros((h, w), dtype=bool) if ground is None else ground
     band = max(2, int(0.02 * min(h, w)))
     border = np.concatenate([rgb[:band].reshape(-1, 3), rgb[-band:].reshape(-1, 3),
                              rgb[:, :band].reshape(-1, 3), rgb[:, -band:].reshape(-1, 3)])
@@ -557,7 +567,7 @@ def silhouette(image, threshold=0.12, doubtful=False):
         # the figure's hue where the silhouette is smooth: a turntable mat's colours are not the figure's
         grey = total / 3
         spread = np.sqrt(np.maximum(ndimage.uniform_filter(grey * grey, 5) - ndimage.uniform_filter(grey, 5) ** 2, 0))
-        smooth = mask & (spread < 0.04)
+        smooth = mask & (spread < 0.04) & ~taken  # (nor its plain blobs, once they are known)
         hued = 0.25 * np.median(chroma[smooth if smooth.sum() > 0.1 * mask.sum() else mask])
         ratio = total / backdrop.sum()
         # Beside the figure its light tints the shadow (the contact shadow between two feet: a third
@@ -576,6 +586,8 @@ def silhouette(image, threshold=0.12, doubtful=False):
     core = (mask & ~edge).astype(np.float32)
     around = ndimage.uniform_filter(distance * core, 7) / np.maximum(ndimage.uniform_filter(core, 7), 1e-6)
     mask[edge] = (distance > np.maximum(0.5 * around, threshold / 3.0))[edge]
+    if taken.any():
+        mask = _outline_against_ground(rgb, mask & ~taken, taken)
     mask = ndimage.binary_opening(mask, structure=_disk(1))
     mask = ndimage.binary_closing(mask, structure=_disk(max(1, int(0.0015 * np.hypot(h, w)))), border_value=0)
     holes, count = ndimage.label(ndimage.binary_fill_holes(mask) & ~mask)
@@ -584,7 +596,30 @@ def silhouette(image, threshold=0.12, doubtful=False):
         mask |= np.isin(holes, 1 + np.flatnonzero(sizes < 0.01 * mask.sum()))
     mask = _main_parts(mask)
     if doubtful:
-        return mask, ~mask & ~shadow & (distance > 0.5 * threshold)
+        return mask, ~mask & ~shadow & ~taken & (distance > 0.5 * threshold)
+    return mask
+
+
+def _outline_against_ground(rgb, mask, ground, layers=2, window=5):
+    """The silhouette's outline where it meets the ground (the mat's colours, far from the
+    backdrop's, make every blurred outline pixel there figure): an outline pixel beside the ground is
+    kept when its colour is nearer the figure's beside it than the ground's, peeling up to ``layers``
+    pixels (the render's and the lens's blur)."""
+    from scipy import ndimage
+
+    def mean_over(where):
+        weight = ndimage.uniform_filter(where.astype(np.float32), window)
+        return ndimage.uniform_filter(rgb * where[..., None], (window, window, 1)) / np.maximum(weight, 1e-6)[..., None]
+
+    for _ in range(layers):
+        inner = ndimage.binary_erosion(mask, _disk(1))
+        edge = mask & ~inner & ndimage.binary_dilation(ground, _disk(1))
+        if not edge.any():
+            break
+        figure, beneath = mean_over(inner), mean_over(ground)
+        ground_like = np.linalg.norm(rgb - beneath, axis=2) < np.linalg.norm(rgb - figure, axis=2)
+        peeled = edge & ground_like
+        mask, ground = mask & ~peeled, ground | peeled
     return mask
 
 
@@ -973,9 +1008,9 @@ def _patch_ncc(a, b):
 
 
 def ground_pixels(cams, images, masks, plane, spacing, neighbours=8, window=5, min_ncc=0.8, min_texture=0.04):
-    """The silhouettes' pixels that show a textured ground (the turntable mat of ``core.mat``, a
+    """The silhouettes' pixels that show a patterned ground (the turntable mat of ``core.mat``, a
     patterned table), per photo, and the ground plane settled on it; None when the ground shows
-    no texture.
+    no texture. Its textured pixels are found here, its plain blobs by ``_mat_by_colour``.
 
     What lies on the ground plane looks the same from every camera once each photo is mapped onto
     that plane: the plane's homography carries one photo's patch onto another's. The figure stands
@@ -988,8 +1023,7 @@ def ground_pixels(cams, images, masks, plane, spacing, neighbours=8, window=5, m
     wrongly taken would carve its whole ray out of the hull.
     The plane's height (``ground_height`` finds it from the rims to a voxel or two; the turntable's
     thickness shows as a rim too) is first swept, in half voxels ``spacing``, to where most of a
-    sample of textured patches agree. What is left of the mat (its uniform blobs) falls apart from
-    the figure once its textured borders are gone, for the silhouette's specks rule to drop."""
+    sample of textured patches agree."""
     from scipy.ndimage import binary_opening, uniform_filter
 
     up, height = plane
@@ -1063,7 +1097,90 @@ def ground_pixels(cams, images, masks, plane, spacing, neighbours=8, window=5, m
         full = np.zeros_like(mask)
         full[r0:r1, c0:c1] = ground
         flat.append(mask & full)
-    return flat, plane
+    return _mat_by_colour(cams, images, masks, flat, plane, others), plane
+
+
+def _colour_features(rgb):
+    """Log chromaticity and half the log brightness of uint8 colours (..., 3): shading scales a
+    matte surface's three channels alike, so its chromaticity stays while its brightness spreads."""
+    logs = np.log(np.asarray(rgb, dtype=np.float32) / 255.0 + 0.02)
+    return np.stack([logs[..., 0] - logs[..., 1], logs[..., 2] - logs[..., 1], 0.5 * logs.mean(axis=-1)], axis=-1)
+
+
+def _mat_by_colour(cams, images, masks, flat, plane, others, sample=8000, tolerance=0.15, min_agreeing=1, band=3):
+    """Per photo, the mat's pixels: the textured ones (``flat``) without the figure's own, and its
+    plain blobs, which the patches cannot tell (they match at any depth).
+
+    Colour tells the mat from the figure: the mat's colours are those of its textured pixels, the
+    figure's those of silhouette pixels whose ray meets the ground outside the mat (or not at all),
+    which cannot be mat. A colour is mat-like when it is less than half as far from the mat's
+    nearest as from the figure's (and not within half the ``tolerance`` of it).
+    - Where a foot meets the mat the patches straddle both; the foot's pixels are so near the
+      ground that they map onto themselves and pass as ground, and would carve the soles from every
+      view. So a textured pixel within ``band`` pixels of figure-coloured ones stays figure unless
+      its own colour is mat-like.
+    - A mat-like pixel is plain ground when at least ``min_agreeing`` of its ``others`` show its
+      colour (within ``tolerance``) where its ray meets the plane (one: between two legs few other
+      photos see the same ground). They carve as the backdrop does: a narrow gap between two legs
+      is seen by too few photos for a consensus. So a part of the figure painted in a colour of the
+      mat and close to the ground (shoes), which no photo shows off the mat, is taken for the mat."""
+    from scipy import ndimage
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(0)
+    points = []
+    for cam, f in zip(cams, flat):
+        v, u = np.nonzero(f)
+        X = _onto_plane(cam, u.astype(float), v.astype(float), plane)
+        points.append(X[np.isfinite(X[:, 0])])
+    points = np.concatenate(points)
+    if len(points) < 100:
+        return flat
+    centre = np.median(points, axis=0)
+    reach = 1.1 * np.percentile(np.linalg.norm(points - centre, axis=1), 99)
+    figure, mat, candidates = [], [], []
+    for cam, mask, f, image in zip(cams, masks, flat, images):
+        v, u = np.nonzero(mask & ~f)
+        X = _onto_plane(cam, u.astype(float), v.astype(float), plane)
+        on = np.linalg.norm(X - centre, axis=1) <= reach  # NaN (no ground behind) is off the mat
+        figure.append(image[v[~on], u[~on]])
+        mat.append(image[f])
+        candidates.append((v, u, X, on))
+
+    def pick(colours):
+        colours = np.concatenate(colours)
+        return colours[rng.choice(len(colours), min(len(colours), sample), replace=False)]
+
+    figure, mat = pick(figure), pick(mat)
+    if len(figure) < 100 or len(mat) < 100:
+        return flat
+    figure_tree, mat_tree = cKDTree(_colour_features(figure)), cKDTree(_colour_features(mat))
+
+    def mat_like(colours):
+        features = _colour_features(colours)
+        return figure_tree.query(features)[0] > np.maximum(2 * mat_tree.query(features)[0], 0.5 * tolerance), features
+
+    found = []
+    for i, (v, u, X, on) in enumerate(candidates):
+        like, features = mat_like(images[i][v, u])
+        figure_coloured = np.zeros_like(masks[i])
+        figure_coloured[v[~like], u[~like]] = True
+        rows, cols = np.nonzero(flat[i] & ndimage.binary_dilation(figure_coloured, _disk(band)))
+        figure_own = ~mat_like(images[i][rows, cols])[0]
+        mat_pixels = flat[i].copy()
+        mat_pixels[rows[figure_own], cols[figure_own]] = False
+        chosen = like & on
+        v, u, X, features = v[chosen], u[chosen], X[chosen], features[chosen]
+        agree = np.zeros(len(v), dtype=np.int32)
+        for j in others[i]:
+            uj, vj, zj = _project(cams[j], X)
+            h, w = masks[j].shape
+            seen = np.flatnonzero((zj > 0) & (uj >= 0) & (vj >= 0) & (uj <= w - 1) & (vj <= h - 1))
+            there = _colour_features(images[j][np.rint(vj[seen]).astype(np.int64), np.rint(uj[seen]).astype(np.int64)])
+            agree[seen] += np.linalg.norm(there - features[seen], axis=1) < tolerance
+        mat_pixels[v[agree >= min_agreeing], u[agree >= min_agreeing]] = True
+        found.append(mat_pixels)
+    return found
 
 
 def _close_box(grid, values, outside):

@@ -546,7 +546,9 @@ def test_a_textured_mat_under_the_figure_is_found_on_its_plane_and_taken_away_an
     print(f"ground settled at {height / spacing:+.2f} voxels (started at -2.5); {100 * taken:.1f} % of the mat's "
           f"pixels taken, {100 * lost:.3f} % of the ball's")
     assert abs(height) <= 0.25 * spacing
-    assert taken > 0.4 and lost < 0.001
+    # the mat's textured edges by the patches (47 % of it), its plain blobs by their colour; the
+    # ball, which touches the mat, keeps its pixels
+    assert taken > 0.9 and lost < 0.001
     # a plain disc gives nothing to match: no mat, nothing taken
     photos, balls = _on_the_mat(cameras, textured=False)
     masks = [(np.abs(p.astype(int) - 245).sum(axis=2) > 30) | b for p, b in zip(photos, balls)]

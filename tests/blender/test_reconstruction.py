@@ -131,6 +131,30 @@ def test_stereo_on_plain_clay_in_a_booth_is_never_worse_than_the_hull(booth_bipe
 
 
 @pytest.mark.one_line
+def test_free_capture_of_plain_clay_on_the_printed_mat_takes_the_mat_away(booth_biped):
+    """The same figure standing on the printed turntable mat (``core.mat``): SIFT matches the mat, so
+    Free mode solves every camera, and the mat goes with the ground: its textured edges by patches
+    on the ground plane, its plain blobs by their colour. Only the edges went before, and the blobs
+    beside the feet and between the legs stayed figure (24 photos: Chamfer 0.35 % against 0.20 %
+    calibrated on the plain disc, 2.8 % junk; now 0.21 %, 0.06 %)."""
+    from bench_recon import into_truth_frame, score_figure
+    from booth_scene import booth_photos
+    from core.procedural import clay_figure
+
+    _, _, _, given = booth_biped
+    V, F, colours = clay_figure("biped", "plain", seed=0)
+    on_mat = booth_photos(V, F, colours, 480, 360, rings=((15.0, 8), (40.0, 8)), samples=12, mat=True)
+    result = reconstruct([c["path"] for c in on_mat], None, ReconstructionOptions(mode="FREE", stereo=False))
+    calibrated, _, _ = score_figure(given.vertices, given.faces, V, F)
+    free, f_score, junk = score_figure(into_truth_frame(result, on_mat, V, F), result.faces, V, F)
+    print(f"free on the mat: {result.registered} of {result.total} cameras, hull {free:.3f} % F {f_score:.3f} "
+          f"junk {junk:.2f} %, against {calibrated:.3f} % calibrated on the plain disc")
+    assert result.registered == result.total
+    # measured: 0.310 % against 0.299 %, junk 0.14 %
+    assert free <= 1.15 * calibrated and junk <= 2.0
+
+
+@pytest.mark.one_line
 def test_turntable_cameras_of_plain_clay_come_from_the_steps_and_the_silhouettes(booth_biped):
     """The booth's plain figure: SIFT finds too little on it, so Turntable mode fits rings of equal
     steps to the silhouettes; the hull from those cameras is scored in the truth's frame (the photos
