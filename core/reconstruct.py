@@ -594,7 +594,7 @@ def silhouette(image, threshold=0.12, doubtful=False, ground=None):
     if count:
         sizes = np.bincount(holes.ravel())[1:]
         mask |= np.isin(holes, 1 + np.flatnonzero(sizes < 0.01 * mask.sum()))
-    mask = _main_parts(mask)
+    mask = _main_parts(mask & ~taken)  # (the mat seen through a gap is no hole to fill)
     if doubtful:
         return mask, ~mask & ~shadow & ~taken & (distance > 0.5 * threshold)
     return mask
