@@ -760,11 +760,17 @@ def _silhouette_distance_at(cam, distance, X):
     return d, inside
 
 
+def _project_into(cam, X, shape):
+    """Points ``X`` in a photo of ``shape``: their pixel coordinates and depth, and whether the
+    photo sees them (in front of it, inside the frame; NaN compares False)."""
+    u, v, z = _project(cam, X)
+    h, w = shape[:2]
+    return u, v, z, (z > 0) & (u >= 0) & (v >= 0) & (u <= w - 1) & (v <= h - 1)
+
+
 def _silhouette_distances_at(cam, distances, X):
     """``_silhouette_distance_at`` for several distance maps of one photo, from one projection."""
-    u, v, z = _project(cam, X)
-    h, w = distances[0].shape
-    inside = (z > 0) & (u >= 0) & (v >= 0) & (u <= w - 1) & (v <= h - 1)
+    u, v, z, inside = _project_into(cam, X, distances[0].shape)
     u, v, z = u[inside], v[inside], z[inside]
     out = []
     for distance in distances:
@@ -993,9 +999,7 @@ def _onto_plane(cam, u, v, plane):
 
 def _grey_at(cam, grey, X):
     """A photo's grey at points ``X``, and whether it sees them (in front, inside the frame)."""
-    u, v, z = _project(cam, X)
-    h, w = grey.shape
-    seen = (z > 0) & (u >= 0) & (v >= 0) & (u <= w - 1) & (v <= h - 1)  # NaN compares False
+    u, v, _, seen = _project_into(cam, X, grey.shape)
     values = np.zeros(len(X), dtype=np.float32)
     values[seen] = _bilinear_inside(grey, u[seen], v[seen])
     return values, seen
@@ -1173,9 +1177,8 @@ def _mat_by_colour(cams, images, masks, flat, plane, others, sample=8000, tolera
         v, u, X, features = v[chosen], u[chosen], X[chosen], features[chosen]
         agree = np.zeros(len(v), dtype=np.int32)
         for j in others[i]:
-            uj, vj, zj = _project(cams[j], X)
-            h, w = masks[j].shape
-            seen = np.flatnonzero((zj > 0) & (uj >= 0) & (vj >= 0) & (uj <= w - 1) & (vj <= h - 1))
+            uj, vj, _, seen = _project_into(cams[j], X, masks[j].shape)
+            seen = np.flatnonzero(seen)
             there = _colour_features(images[j][np.rint(vj[seen]).astype(np.int64), np.rint(uj[seen]).astype(np.int64)])
             agree[seen] += np.linalg.norm(there - features[seen], axis=1) < tolerance
         mat_pixels[v[agree >= min_agreeing], u[agree >= min_agreeing]] = True
@@ -1413,9 +1416,8 @@ def photo_colours(P, N, cams, images, zbuffer_scale=2):
     colours = np.full((len(P), 3), 0.5)
     extent = np.linalg.norm(P.max(axis=0) - P.min(axis=0))
     for cam, image in zip(cams, images):
-        u, v, z = _project(cam, P)
+        u, v, z, inside = _project_into(cam, P, image.shape)
         h, w = image.shape[:2]
-        inside = (z > 0) & (u >= 0) & (v >= 0) & (u <= w - 1) & (v <= h - 1)
         iu = (u[inside] / zbuffer_scale).astype(np.int64)
         iv = (v[inside] / zbuffer_scale).astype(np.int64)
         buffer = np.full((h // zbuffer_scale + 1, w // zbuffer_scale + 1), np.inf)
