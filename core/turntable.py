@@ -189,7 +189,6 @@ def turntable_cameras(masks, photos_per_turn, focal_px=None, progress=None):
                               "maxiter": 40, "xatol": 0.2, "fatol": 1e-4})
     e0, focal = float(found.x[0]), f0 * float(np.exp(found.x[1])) if not focal_px else focal_px
     cameras = first_ring(e0, focal, direction)
-    elevations = [e0]
     rings_found = []
     for r in range(1, rings):  # each further ring against the rings before it
         check(0.3 + 0.7 * r / rings)
@@ -208,12 +207,12 @@ def turntable_cameras(masks, photos_per_turn, focal_px=None, progress=None):
                                                                np.diag([5.0, 0.1, 0.05, 0.1])],
                                   "maxiter": 120, "xatol": 1e-3, "fatol": 1e-4})
         cameras += ring_r(found.x)
-        elevations.append(float(found.x[0]))
         rings_found.append(found.x)
     check(0.95)
     coherence = score(cameras, range(count), hits=True)
-    polished = _tangency_polish(masks, cameras, per_turn, direction, [e0] + [v for x in rings_found for v in x],
-                                None if focal_px else focal)
+    elevations = [e0] + [float(x[0]) for x in rings_found]
+    polished = _tangency_polish(masks, per_turn, direction, [e0] + [v for x in rings_found for v in x], focal,
+                                fit_focal=not focal_px)
     if polished is not None:
         # the tangency reads only the outlines' convex corners, the coherence every silhouette
         # pixel: a polish that leaves more of them unexplained is not kept
@@ -277,23 +276,22 @@ def _frontier_angles(cameras, outlines, pairs):
     return low, high, span, edge, sine
 
 
-def _tangency_polish(masks, cameras, per_turn, direction, rings, focal):
+def _tangency_polish(masks, per_turn, direction, rings, focal, fit_focal):
     """The ring fit refined by epipolar tangency: of two photos, the two planes through both camera
     centres that just touch the figure touch both silhouettes (at frontier points), so the extreme
     outline corners about the baseline must agree between the photos. ``rings``: the first ring's
     elevation, then elevation, log distance, aim height and start per further ring; ``focal``:
-    None when it is known (EXIF), else the start for it. The coherence's coarse hull left the focal
-    length 1-5 % off on six booth figures (24 photos, no EXIF), and the turntable hull up to 1.8
-    times the calibrated one's Chamfer; the outlines' corners hold the focal length within 1 %,
-    the hull within 3 % of the calibrated one.
+    the focal length in pixels, fitted too when ``fit_focal`` (no EXIF). The coherence's coarse
+    hull left the focal length 1-5 % off on six booth figures (24 photos, no EXIF), and the
+    turntable hull up to 1.8 times the calibrated one's Chamfer; the outlines' corners hold the
+    focal length within 1 %, the hull within 3 % of the calibrated one.
 
     Returns ``(cameras, elevations, focal)``, or None when too few pairs see the figure clear of
     the baseline and the photo's border."""
     from scipy.optimize import least_squares
 
     height, width = masks[0].shape
-    known = focal is None
-    focal = cameras[0]["K"][0, 0] if known else focal
+    known = not fit_focal
     n_rings = 1 + (len(rings) - 1) // 4
 
     def cameras_of(x):

@@ -41,12 +41,11 @@ from core.camera import read_middlebury_cameras  # noqa: E402
 from core.cleanup import clean_mesh  # noqa: E402
 from core.meshcheck import bounding_box_diagonal  # noqa: E402
 from core.metrics import compare_surfaces, middlebury_box, middlebury_view_ious, surface_samples  # noqa: E402
-from core.procedural import clay_character  # noqa: E402
+from core.procedural import CLAY_FAMILY, clay_character, clay_figure  # noqa: E402
 from core.errors import EStopError  # noqa: E402
 from core.reconstruct import ReconstructionOptions, reconstruct  # noqa: E402
 from booth_scene import booth_photos, exact_masks  # noqa: E402
 from turntable_scene import render_turntable, ring_cameras  # noqa: E402
-from core.procedural import CLAY_FAMILY, clay_figure  # noqa: E402
 
 SHARED = ROOT.parent / "shared" / "data" / "middlebury"
 MODE_NAMES = {"CALIBRATED": "CALIBRATED", "TURNTABLE": "TURNTABLE", "FREE": "FREE+MAT"}
