@@ -14,7 +14,8 @@
    another depth map agrees with it: on plain clay, where the shading alone matches at many
    depths, the hull stands.
 5. Fusion: a truncated signed distance field over the hull's grid (views that see past a voxel
-   carve it), never outside the hull; its zero level by marching cubes.
+   carve it; distances along the hull's normal), never outside the hull; its zero level by
+   marching cubes.
 6. Surface: pymeshlab screened Poisson on that level's oriented points, trimmed by density,
    the largest component kept. 7. Colour from the best-facing photo that sees each vertex.
 
@@ -1362,18 +1363,30 @@ def fuse_depths(grid, field_, cams, depths, scale, min_views=3, chunk=1 << 20):
     """Truncated signed distance fusion of the depth maps, kept inside the hull (``field_``:
     the hull's truncated field, positive outside, in units of the truncation). Only voxels that
     ``min_views`` depth maps see are carved: with few photos far apart (8 around the Middlebury
-    temple), one or two maps' mismatches would otherwise punch holes the hull does not have."""
+    temple), one or two maps' mismatches would otherwise punch holes the hull does not have.
+    A map's distance along its ray is taken along the hull's normal (times their cosine), where
+    the hull's field has one: the ray's is longer by 1/cos, and the larger of that steeper field
+    and the hull's moved the zero level a tenth of a voxel inward where the two agree, which made
+    the stereo of booth figures with nothing to carve up to 0.6 % worse than their hull."""
     tau = grid.truncation
     candidates = np.flatnonzero(field_ < 1.0)
     fused = field_.copy()
+    nx, ny, nz = grid.shape
+    normals = np.stack(np.gradient(field_.reshape(nz, ny, nx).astype(np.float32))[::-1], axis=-1).reshape(-1, 3)
     for start in range(0, len(candidates), chunk):
         index = candidates[start:start + chunk]
         X = grid.points(index)
+        n = normals[index].astype(np.float64)
+        length = np.linalg.norm(n, axis=1)
+        flat = length < 1e-9  # inside the truncation's clip: no surface near to take the normal of
+        n /= np.where(flat, 1.0, length)[:, None]
         total = np.zeros(len(index))
         weight = np.zeros(len(index))
         for cam, depth in zip(cams, depths):
             d, z = _depth_at(cam, depth, X, scale)
-            sdf = d - z
+            ray = X - _centre(cam)
+            per_depth = np.where(flat, np.linalg.norm(ray, axis=1), np.abs(np.einsum("ij,ij->i", ray, n)))
+            sdf = (d - z) * per_depth / np.maximum(z, 1e-12)
             use = np.isfinite(sdf) & (sdf > -tau)
             total[use] += np.minimum(sdf[use], tau) / tau
             weight[use] += 1.0

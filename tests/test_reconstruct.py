@@ -284,6 +284,71 @@ def test_a_consensus_hull_keeps_what_one_bad_silhouette_cuts_away():
     assert consensus < 1.2 * true_hull and abs(consensus - price) < 0.03 * true_hull
 
 
+def sphere_depth_maps(cameras, radius, noise, rng, dent=None):
+    """Each camera's depth map (camera z) of a sphere of ``radius`` at the origin, plus Gaussian
+    ``noise``; ``dent``: (direction, radius) of a ball bitten out of the sphere's side."""
+    from core.reconstruct import _centre, pixel_rays
+
+    maps = []
+    for cam in cameras:
+        v, u = np.mgrid[0:cam["height"], 0:cam["width"]] + 0.5
+        rays = pixel_rays(cam, u.ravel(), v.ravel())
+        C = _centre(cam)
+        a, b = (rays * rays).sum(1), 2 * rays @ C
+        z = np.full(len(rays), np.nan)
+        hit = b * b - 4 * a * (C @ C - radius ** 2) > 0
+        z[hit] = (-b[hit] - np.sqrt(b[hit] ** 2 - 4 * a[hit] * (C @ C - radius ** 2))) / (2 * a[hit])
+        if dent is not None:  # march on inside the bitten ball until its far wall
+            centre, r = dent
+            c = C - centre
+            bb, cc = 2 * rays @ c, c @ c - r ** 2
+            inside = hit & (bb * bb - 4 * a * cc > 0)
+            far = (-bb + np.sqrt(np.maximum(bb * bb - 4 * a * cc, 0))) / (2 * a)
+            near = (-bb - np.sqrt(np.maximum(bb * bb - 4 * a * cc, 0))) / (2 * a)
+            inside &= (near <= z) & (far > z)
+            z[inside] = far[inside]
+        maps.append((z + noise * rng.standard_normal(len(z))).reshape(u.shape))
+    return maps
+
+
+def test_fusion_carves_a_bitten_hollow_but_gives_back_a_surface_the_hull_already_fits():
+    """Fusing depth maps of what the hull already is gives the hull back, not a surface leaning
+    inward (along a ray, a voxel is further from the surface than along the normal: measured
+    -0.105 voxels when the maps' distances were taken along their rays); a hollow the hull does
+    not see is still carved."""
+    from core.reconstruct import VoxelGrid, fuse_depths
+    from core.turntable import ring_of_cameras
+
+    radius, n = 1.0, 48
+    spacing = 2.6 * radius / n
+    grid = VoxelGrid(np.full(3, -1.3 * radius), spacing, (n + 1,) * 3)
+    P = grid.points()
+    hull = np.clip((np.linalg.norm(P, axis=1) - radius) / grid.truncation, -1.0, 1.0)
+    cameras = (ring_of_cameras(12, 15.0, 4.0, 0.0, 0.0, 1, 300.0, 160, 160)
+               + ring_of_cameras(12, 45.0, 4.0, 0.0, 0.2, 1, 300.0, 160, 160))
+    rng = np.random.default_rng(0)
+    directions = rng.standard_normal((4000, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    steps = np.linspace(0.6 * radius, 1.2 * radius, 601)
+
+    def surface_radius(field_):  # where the field crosses zero along each direction
+        values = grid.sample(field_, (directions[:, None, :] * steps[None, :, None]).reshape(-1, 3)).reshape(
+            len(directions), len(steps))
+        first = np.argmax(values >= 0, axis=1)
+        return steps[first]
+
+    noisy = fuse_depths(grid, hull, cameras, sphere_depth_maps(cameras, radius, 0.4 * spacing, rng), 1)
+    shift = (surface_radius(noisy) - surface_radius(hull)) / spacing
+    print(f"maps of the hull's own sphere, 0.4 voxels of noise: the surface moves {shift.mean():+.3f} voxels")
+    side = np.array([0.0, -1.0, 0.0])
+    dent = (side * 1.25 * radius, 0.5 * radius)  # 0.25 radii deep
+    carved = fuse_depths(grid, hull, cameras, sphere_depth_maps(cameras, radius, 0.4 * spacing, rng, dent), 1)
+    depth = radius - surface_radius(carved)[directions @ side > 0.999].mean()
+    print(f"the bitten hollow: carved {depth / radius:.3f} radii deep of 0.25")
+    assert abs(depth - 0.25 * radius) < 0.5 * spacing
+    assert abs(shift.mean()) < 0.05
+
+
 def test_sfm_cameras_of_a_turntable_land_in_the_frame_of_its_steps():
     """SfM leaves the turn and the scale of a ring free; key poses of one booth need one frame."""
     from core.reconstruct import _centre, turntable_frame
