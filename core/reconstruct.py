@@ -7,9 +7,8 @@
    transforms are sampled, not their masks). The clear backdrop carves from any view; a pixel
    nearly the figure's (a dim crevice on a black backdrop) only when more than one view in 12
    calls it outside, so more photos do not cut away what one photo's silhouette misses.
-4. Depth maps (at half the photos' size, full size for small photos: depth_map_scale) by a
-   vectorised plane sweep (windowed NCC), each pixel's depth range starting where its ray
-   enters the hull, so only hollows the silhouettes cannot show are searched. A
+4. Depth maps by a vectorised plane sweep (windowed NCC), each pixel's depth range starting
+   where its ray enters the hull, so only hollows the silhouettes cannot show are searched. A
    depth is kept only where the window has texture, one depth clearly beats every other, and
    another depth map agrees with it: on plain clay, where the shading alone matches at many
    depths, the hull stands.
@@ -53,7 +52,7 @@ class ReconstructionOptions:
     hull_dissent: float = 1 / 6
     remove_ground: bool = True        # cut the figure off the ground it stands on (ground_height)
     stereo: bool = True               # False: the visual hull alone
-    stereo_scale: int = 2             # depth maps at 1/stereo_scale of the photo size, at most (depth_map_scale)
+    stereo_scale: int = 2             # depth maps at 1/stereo_scale of the photo size
     depth_samples: int = 48
     hollow_depth: float = 0.15        # deepest hollow searched, as a fraction of the box diagonal
     neighbours: int = 4
@@ -241,8 +240,6 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
                 hull = hull_field(grid, cams, masks, options.hull_dissent, loose)
             hull = cut_below_ground(grid, hull, plane)
     field_ = np.clip(hull / grid.truncation, -1.0, 1.0)
-    if options.stereo:
-        options = replace(options, stereo_scale=depth_map_scale(photos.width, photos.height, options.stereo_scale))
     if options.stereo and options.colmap_binary:
         steps.begin("stereo", "Matching the photos (COLMAP PatchMatch)")
         with tempfile.TemporaryDirectory(dir=options.workspace or None) as workspace:
@@ -1216,15 +1213,6 @@ def _neighbours(index, cams, count, focus, min_angle=4.0, max_angle=45.0):
     angles = np.degrees(np.arccos(np.clip(directions @ directions[index], -1, 1)))
     order = [j for j in np.argsort(angles) if j != index and min_angle <= angles[j] <= max_angle]
     return order[:count]
-
-
-def depth_map_scale(width, height, most):
-    """How many times the depth maps are shrunk from the photos: ``most`` (the option), but not
-    so far that a map's longer side falls below 320 px. On the painted booth figure at 480x360,
-    maps of 240 px left its Chamfer 14 % above full-size maps' (0.164 against 0.144 %, F 0.897
-    against 0.930); on the painted clay figure at 1024x768, maps of 512 px lose nothing to full
-    size (0.171 against 0.172 %) in a quarter of the time."""
-    return int(max(1, min(most, max(width, height) // 320)))
 
 
 def plane_sweep_depth(index, cams, images, masks, grid, hull, options):
