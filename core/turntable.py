@@ -291,11 +291,10 @@ def _tangency_polish(masks, per_turn, direction, rings, focal, fit_focal):
     from scipy.optimize import least_squares
 
     height, width = masks[0].shape
-    known = not fit_focal
     n_rings = 1 + (len(rings) - 1) // 4
 
     def cameras_of(x):
-        f = focal if known else focal * np.exp(x[-1])
+        f = focal * np.exp(x[-1]) if fit_focal else focal
         cams = ring_of_cameras(per_turn, x[0], 1.0, 0.0, 0.0, direction, f, width, height)
         for r in range(n_rings - 1):
             e, log_d, aim, start = x[1 + 4 * r: 5 + 4 * r]
@@ -303,7 +302,7 @@ def _tangency_polish(masks, per_turn, direction, rings, focal, fit_focal):
         return cams
 
     outlines = [_outline_corners(m) for m in masks]
-    x0 = np.array(list(rings) + ([] if known else [0.0]), dtype=np.float64)
+    x0 = np.array(list(rings) + ([0.0] if fit_focal else []), dtype=np.float64)
     pairs = np.array([(i, j) for i in range(len(masks)) for j in range(i + 1, len(masks))])
     _, _, span, edge, _ = _frontier_angles(cameras_of(x0), outlines, pairs)
     # a baseline through the figure (photos half a turn apart) has no touching planes
@@ -319,11 +318,11 @@ def _tangency_polish(masks, per_turn, direction, rings, focal, fit_focal):
 
     # a polish, not a search: near the coarse fit, inside what a booth can be (off it, shuffled
     # photos' outlines agree vacuously at a focal length of nothing)
-    reach = np.array([8.0] + [8.0, 0.2, 0.1, 0.2] * (n_rings - 1) + ([] if known else [0.2]))
+    reach = np.array([8.0] + [8.0, 0.2, 0.1, 0.2] * (n_rings - 1) + ([0.2] if fit_focal else []))
     low, high = x0 - reach, x0 + reach
     elevation = [0] + [1 + 4 * r for r in range(n_rings - 1)]
     low[elevation], high[elevation] = np.clip(low[elevation], *ELEVATIONS), np.clip(high[elevation], *ELEVATIONS)
-    if not known:
+    if fit_focal:
         low[-1], high[-1] = np.clip([low[-1], high[-1]], *np.log(np.multiply(FOCALS, width) / focal))
     if np.any(x0 <= low) or np.any(x0 >= high):
         return None
