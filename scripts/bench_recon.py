@@ -61,6 +61,28 @@ def into_truth_frame(result, true_cameras, V, F):
     return similarity_to_truth(centres(result.cameras), true_centres, result.vertices, result.faces, V, F)[0]
 
 
+def into_truth_frames(results, true_cameras, V, F):
+    """Solved-camera results of one capture (its hull, its stereo) in the truth's frame. Results on
+    the same cameras share one similarity, fitted to all their surfaces at once, so that a different
+    last fit does not pass for a different surface (a solved result stands at its own mesh's base:
+    the same cameras come back shifted)."""
+    first = centres(results[0].cameras)
+    shifts = []
+    for result in results:
+        solved = centres(result.cameras)
+        shift = (first - solved).mean(axis=0) if solved.shape == first.shape else None
+        if shift is None or not np.allclose(solved + shift, first, atol=1e-9 * np.abs(first).max()):
+            return [into_truth_frame(r, true_cameras, V, F) for r in results]
+        shifts.append(shift)
+    truth = {c["path"]: c for c in true_cameras}
+    true_centres = centres([truth[c["path"]] for c in results[0].cameras])
+    starts = np.cumsum([0] + [len(r.vertices) for r in results])
+    X = np.vstack([r.vertices + shift for r, shift in zip(results, shifts)])
+    faces = np.vstack([r.faces + start for r, start in zip(results, starts)])
+    s, R, t = similarity_to_truth(first, true_centres, X, faces, V, F)[1]
+    return [s * (r.vertices + shift) @ R + t for r, shift in zip(results, shifts)]
+
+
 def similarity_to_truth(solved_centres, true_centres, X, F, V_true, F_true):
     """A reconstruction ``(X, F)`` in the truth's frame, and the similarity ``(s, R, t)`` that took
     it there (x -> s x R + t): its cameras onto the true ones, then, as the similarity is not
@@ -127,26 +149,31 @@ def booth_family(width, height, rings, figures=CLAY_FAMILY, modes=("CALIBRATED",
         # Free capture of a plain figure needs the printed mat under it (SIFT finds too little on clay)
         on_mat = booth_photos(V, F, colours, width, height, rings, seed=seed, mat=True) if "FREE" in modes else None
         name = f"{build}/{surface}"
-        runs = [("CALIBRATED", "exact hull", dict(stereo=False), exact_masks(cameras))]
-        runs += [(mode, method, dict(stereo=method == "stereo"), None)
-                 for mode in modes for method in ("visual hull", "stereo")]
-        for mode, method, settings, masks in runs:
+        runs = [("CALIBRATED", ["exact hull"], exact_masks(cameras))]
+        runs += [(mode, ["visual hull", "stereo"], None) for mode in modes]
+        for mode, methods, masks in runs:
             shots = on_mat if mode == "FREE" else cameras
             paths = [c["path"] for c in shots]
-            options = ReconstructionOptions(mode=mode, photos_per_turn=rings[0][1], **settings)
-            start = time.perf_counter()
-            try:
-                result = reconstruct(paths, shots if mode == "CALIBRATED" else None, options, masks=masks)
-            except EStopError as error:
-                print(f"{name:24s} {MODE_NAMES[mode]:11s} {method:12s} failed: {error}", flush=True)
-                rows.append((name, mode, method, np.inf, 0.0, np.inf, time.perf_counter() - start))
+            done = []
+            for method in methods:
+                options = ReconstructionOptions(mode=mode, photos_per_turn=rings[0][1], stereo=method == "stereo")
+                start = time.perf_counter()
+                try:
+                    result = reconstruct(paths, shots if mode == "CALIBRATED" else None, options, masks=masks)
+                except EStopError as error:
+                    print(f"{name:24s} {MODE_NAMES[mode]:11s} {method:12s} failed: {error}", flush=True)
+                    rows.append((name, mode, method, np.inf, 0.0, np.inf, time.perf_counter() - start))
+                    continue
+                done.append((method, result, time.perf_counter() - start))
+            if not done:
                 continue
-            elapsed = time.perf_counter() - start
-            X = result.vertices if mode == "CALIBRATED" else into_truth_frame(result, shots, V, F)
-            chamfer, f, junk = score_figure(X, result.faces, V, F)
-            print(f"{name:24s} {MODE_NAMES[mode]:11s} {method:12s} {chamfer:9.3f} {f:7.3f} {junk:7.2f} {elapsed:7.1f}",
-                  flush=True)
-            rows.append((name, mode, method, chamfer, f, junk, elapsed))
+            results = [result for _, result, _ in done]
+            placed = [r.vertices for r in results] if mode == "CALIBRATED" else into_truth_frames(results, shots, V, F)
+            for (method, result, elapsed), X in zip(done, placed):
+                chamfer, f, junk = score_figure(X, result.faces, V, F)
+                print(f"{name:24s} {MODE_NAMES[mode]:11s} {method:12s} {chamfer:9.3f} {f:7.3f} {junk:7.2f} "
+                      f"{elapsed:7.1f}", flush=True)
+                rows.append((name, mode, method, chamfer, f, junk, elapsed))
     return rows
 
 
