@@ -136,12 +136,29 @@ def score_figure(result_vertices, result_faces, V, F):
     return 100 * score.chamfer / diagonal, score.f_score, 100 * score.junk
 
 
+def cut_away(result_vertices, result_faces, V, F, samples=250_000):
+    """The share (%) of the true surface above the ground that lies outside the result by more than
+    F's threshold (0.3 % of the diagonal). For the hull, what the silhouettes cut away, which no
+    depth map wins back (stereo only carves): on the painted figure at 1 MP 1.0 % of the truth,
+    pale paint at the outline taken for a faint shadow, against 0 % with the exact silhouettes.
+    Stereo's share above its hull's is what it carved too deep (mostly on the quadruped's face:
+    0.01 -> 0.23 % at 480x360, its Chamfer 0.145 -> 0.146 %)."""
+    diagonal = bounding_box_diagonal(V)
+    truth = surface_samples(V, F, samples, 1)
+    truth = truth[truth[:, 2] > 0.01 * diagonal]
+    outside = igl.signed_distance(truth, np.asarray(result_vertices, dtype=np.float64),
+                                  np.asarray(result_faces, dtype=np.int64))[0]
+    return 100 * float((outside > 0.003 * diagonal).mean())
+
+
 def booth_family(width, height, rings, figures=CLAY_FAMILY, modes=("CALIBRATED",), seed=0):
     """Each figure of the family photographed in the booth: per mode the hull and the stereo, beside
     the hull carved from the exact silhouettes of the same photos."""
     print(f"(0) booth family: {len(figures)} figures, {sum(n for _, n in rings)} photos at {width}x{height}, "
-          "Cycles; Chamfer % / F@0.3 % above the ground, junk % of the area")
-    print(f"{'figure':24s} {'mode':11s} {'method':12s} {'Chamfer %':>9s} {'F@0.3%':>7s} {'junk %':>7s} {'time s':>7s}")
+          "Cycles; Chamfer % / F@0.3 % above the ground, junk % of the area, cut %: the truth's share outside "
+          "the result by more than F's threshold")
+    print(f"{'figure':24s} {'mode':11s} {'method':12s} {'Chamfer %':>9s} {'F@0.3%':>7s} {'junk %':>7s} {'cut %':>6s} "
+          f"{'time s':>7s}")
     rows = []
     for build, surface in figures:
         V, F, colours = clay_figure(build, surface, seed)
@@ -171,7 +188,8 @@ def booth_family(width, height, rings, figures=CLAY_FAMILY, modes=("CALIBRATED",
             placed = [r.vertices for r in results] if mode == "CALIBRATED" else into_truth_frames(results, shots, V, F)
             for (method, result, elapsed), X in zip(done, placed):
                 chamfer, f, junk = score_figure(X, result.faces, V, F)
-                print(f"{name:24s} {MODE_NAMES[mode]:11s} {method:12s} {chamfer:9.3f} {f:7.3f} {junk:7.2f} "
+                cut = cut_away(X, result.faces, V, F)
+                print(f"{name:24s} {MODE_NAMES[mode]:11s} {method:12s} {chamfer:9.3f} {f:7.3f} {junk:7.2f} {cut:6.2f} "
                       f"{elapsed:7.1f}", flush=True)
                 rows.append((name, mode, method, chamfer, f, junk, elapsed))
     return rows
