@@ -55,10 +55,15 @@ def centres(cameras):
     return np.array([-c["R"].T @ c["t"] for c in cameras])
 
 
-def into_truth_frame(result, true_cameras, V, F):
+def true_centres_for(solved_cameras, true_cameras):
+    """The true camera centres, in the order of the solved cameras (matched by photo)."""
     truth = {c["path"]: c for c in true_cameras}
-    true_centres = centres([truth[c["path"]] for c in result.cameras])
-    return similarity_to_truth(centres(result.cameras), true_centres, result.vertices, result.faces, V, F)[0]
+    return centres([truth[c["path"]] for c in solved_cameras])
+
+
+def into_truth_frame(result, true_cameras, V, F):
+    return similarity_to_truth(centres(result.cameras), true_centres_for(result.cameras, true_cameras), result.vertices,
+                               result.faces, V, F)[0]
 
 
 def into_truth_frames(results, true_cameras, V, F):
@@ -74,12 +79,10 @@ def into_truth_frames(results, true_cameras, V, F):
         if shift is None or not np.allclose(solved + shift, first, atol=1e-9 * np.abs(first).max()):
             return [into_truth_frame(r, true_cameras, V, F) for r in results]
         shifts.append(shift)
-    truth = {c["path"]: c for c in true_cameras}
-    true_centres = centres([truth[c["path"]] for c in results[0].cameras])
     starts = np.cumsum([0] + [len(r.vertices) for r in results])
     X = np.vstack([r.vertices + shift for r, shift in zip(results, shifts)])
     faces = np.vstack([r.faces + start for r, start in zip(results, starts)])
-    s, R, t = similarity_to_truth(first, true_centres, X, faces, V, F)[1]
+    s, R, t = similarity_to_truth(first, true_centres_for(results[0].cameras, true_cameras), X, faces, V, F)[1]
     return [s * (r.vertices + shift) @ R + t for r, shift in zip(results, shifts)]
 
 
