@@ -523,6 +523,12 @@ def _dilate(mask, radius):
     return binary_dilation(mask, structure=_disk(radius))
 
 
+def _linear_light(srgb):
+    """sRGB values (0..1) to linear light, the space in which a pixel's colours mix."""
+    srgb = np.asarray(srgb, dtype=np.float32)
+    return np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)
+
+
 def _chroma(rgb, backdrop):
     """How far each colour's chromaticity (its colour at unit brightness) is from the backdrop's."""
     total = rgb.sum(axis=-1, keepdims=True)
@@ -536,9 +542,9 @@ def silhouette(image, threshold=0.12, doubtful=False, ground=None):
     filled (a highlight or a backdrop-coloured patch of paint; larger ones are the backdrop seen
     through the figure, between an arm and the body), specks dropped.
 
-    An edge pixel is half figure when its distance is half the figure's there, whatever the
-    threshold: so along the outline each pixel is cut at half the mean distance of the figure
-    pixels around it, which keeps the outline where it is for low- and high-contrast figures.
+    Along the outline each pixel is cut at half coverage, whatever the threshold: it is figure when
+    its colour is more than half way from what lies behind it there to the figure's beside it, which
+    keeps the outline where it is for low- and high-contrast figures.
 
     ``doubtful``: also return the pixels left out that are nearer the threshold than the backdrop
     (a shadowed crevice on a black backdrop, a pale patch on a white one; not shadows on the
@@ -584,9 +590,38 @@ def silhouette(image, threshold=0.12, doubtful=False, ground=None):
         noise = np.percentile(_chroma(border, backdrop), 99)
         mask = ndimage.binary_propagation(mask, mask=mask | ((chroma > max(hued, 4.0 * noise, 0.01)) & ~shadow))
     edge = ndimage.binary_dilation(mask, _disk(1)) & ~ndimage.binary_erosion(mask, _disk(1))
-    core = (mask & ~edge).astype(np.float32)
+    # Along the outline a pixel mixes the figure's colour beside it with what is behind it there
+    # (the backdrop, the turntable, a shadow on it) by its coverage: it is figure when more than half
+    # the way from the one to the other. Light mixes linearly, but whether a photo's values are
+    # linear (raw) or sRGB-encoded is not known, and half the way lies elsewhere in each: a pixel that
+    # either reading calls more than half covered is kept, the hull's safe side. Beside a pale
+    # backdrop that is the linear reading (the sRGB one cut at 60 % coverage, 0.4 px inside the
+    # outline), beside a dark one the sRGB reading. A black backdrop shows no shadows: what is behind
+    # is the backdrop itself (the dim pixels beside the outline are the figure's shadowed edges).
+    dark_backdrop = backdrop.sum() <= 0.3
+    enclosed = ndimage.binary_fill_holes(mask) & ~mask
+    inside, outside = mask & ~edge, ~mask & ~edge & ~enclosed
+
+    def half_covered(values, backdrop_value):
+        def mean_near(where):
+            weight = ndimage.uniform_filter(where.astype(np.float32), 7)
+            mean = ndimage.uniform_filter(values * where[..., None], (7, 7, 1)) / np.maximum(weight, 1e-6)[..., None]
+            return mean, weight
+        figure, _ = mean_near(inside)
+        behind, seen = mean_near(outside)
+        behind[(seen < 1e-3) | dark_backdrop] = backdrop_value
+        across = figure - behind
+        return ((values - behind) * across).sum(axis=2) > 0.5 * np.maximum((across * across).sum(axis=2), 1e-9)
+
+    covered = half_covered(rgb, backdrop) | half_covered(_linear_light(rgb), _linear_light(backdrop))
+    # Beside a hole what is behind is unknown (the backdrop seen through, or a patch of pale paint,
+    # whose rim on the outline a cut at half the way to the backdrop would open into a bay that is
+    # then never filled): there a pixel is cut at half the distance of the figure pixels around it.
+    core = inside.astype(np.float32)
     around = ndimage.uniform_filter(distance * core, 7) / np.maximum(ndimage.uniform_filter(core, 7), 1e-6)
-    mask[edge] = (distance > np.maximum(0.5 * around, threshold / 3.0))[edge]
+    by_hole = ndimage.binary_dilation(enclosed, _disk(2))
+    figure_pixel = np.where(by_hole, distance > 0.5 * around, covered) & (distance > threshold / 3.0)
+    mask[edge] = figure_pixel[edge]
     if taken.any():
         mask = _outline_against_ground(rgb, mask & ~taken, taken)
     mask = ndimage.binary_opening(mask, structure=_disk(1))

@@ -8,13 +8,25 @@ from core.reconstruct import ReconstructionOptions, reconstruct, silhouette, tur
 from shared_data import require_shared
 
 
+def srgb_to_linear(c):
+    c = np.asarray(c, dtype=np.float64)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def linear_to_srgb(c):
+    c = np.clip(np.asarray(c, dtype=np.float64), 0.0, 1.0)
+    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * c ** (1 / 2.4) - 0.055)
+
+
 def disc_photo(centre, radius, figure_rgb, backdrop_rgb, size=(240, 320), supersample=4):
-    """An anti-aliased disc (the exact area is pi r^2) as an 8-bit photo."""
+    """An anti-aliased disc (the exact area is pi r^2) as an 8-bit sRGB photo of the given sRGB
+    colours; an edge pixel mixes them by its coverage in linear light, as a camera or a renderer does."""
     h, w = size
     ys, xs = np.mgrid[0:h * supersample, 0:w * supersample]
     inside = np.hypot((xs + 0.5) / supersample - centre[0], (ys + 0.5) / supersample - centre[1]) < radius
     coverage = inside.reshape(h, supersample, w, supersample).mean(axis=(1, 3))[..., None]
-    return np.rint(255 * (coverage * figure_rgb + (1 - coverage) * np.asarray(backdrop_rgb))).astype(np.uint8)
+    mixed = coverage * srgb_to_linear(figure_rgb) + (1 - coverage) * srgb_to_linear(backdrop_rgb)
+    return np.rint(255 * linear_to_srgb(mixed)).astype(np.uint8)
 
 
 def test_silhouettes_keep_the_outline_even_when_the_figure_is_close_to_the_backdrop():
