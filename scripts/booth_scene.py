@@ -54,7 +54,8 @@ def exact_masks(cameras):
     """The true silhouettes of ``booth_photos``' cameras, as boolean arrays."""
     from core.photos import read_photo
 
-    return [read_photo(c["mask_path"])[..., 0] >= 128 for c in cameras]
+    # coverage 0.5 (the masks are sRGB-encoded like the photos: 128 is a coverage of 0.22)
+    return [read_photo(c["mask_path"])[..., 0] >= 188 for c in cameras]
 
 
 def _material(name, rgb=None, attribute=None, roughness=0.9):
