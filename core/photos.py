@@ -15,6 +15,18 @@ PHOTO_EXTENSIONS = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 MIN_PHOTOS = 3
 
 
+def srgb_to_linear(srgb, dtype=np.float64):
+    """sRGB-encoded values (0..1, as photos and image files hold them) to linear light, in which
+    colours mix."""
+    c = np.clip(np.asarray(srgb, dtype=dtype), 0.0, 1.0)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def linear_to_srgb(linear, dtype=np.float64):
+    c = np.clip(np.asarray(linear, dtype=dtype), 0.0, 1.0)
+    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * c ** (1 / 2.4) - 0.055)
+
+
 def _natural_key(name):
     return [int(part) if part.isdigit() else part.lower() for part in re.split(r"(\d+)", name)]
 

@@ -33,7 +33,7 @@ import numpy as np
 from .colmap_dense import colmap_depth_maps, image_names, write_text_model
 from .dependencies import require
 from .errors import EStopError
-from .photos import check_photos, read_photo
+from .photos import check_photos, read_photo, srgb_to_linear
 
 MODES = ("FREE", "TURNTABLE", "CALIBRATED")
 
@@ -523,10 +523,16 @@ def _dilate(mask, radius):
     return binary_dilation(mask, structure=_disk(radius))
 
 
-def _linear_light(srgb):
-    """sRGB values (0..1) to linear light, the space in which a pixel's colours mix."""
-    srgb = np.asarray(srgb, dtype=np.float32)
-    return np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)
+def _window_mean(values, where, window):
+    """Per pixel, the mean of ``values`` (an image, one or more channels) over the ``where`` pixels
+    of its window x window neighbourhood, and the share of them there."""
+    from scipy import ndimage
+
+    share = ndimage.uniform_filter(where.astype(np.float32), window)
+    if values.ndim == 3:
+        total = ndimage.uniform_filter(values * where[..., None], (window, window, 1))
+        return total / np.maximum(share, 1e-6)[..., None], share
+    return ndimage.uniform_filter(values * where, window) / np.maximum(share, 1e-6), share
 
 
 def _chroma(rgb, backdrop):
@@ -603,22 +609,18 @@ def silhouette(image, threshold=0.12, doubtful=False, ground=None):
     inside, outside = mask & ~edge, ~mask & ~edge & ~enclosed
 
     def half_covered(values, backdrop_value):
-        def mean_near(where):
-            weight = ndimage.uniform_filter(where.astype(np.float32), 7)
-            mean = ndimage.uniform_filter(values * where[..., None], (7, 7, 1)) / np.maximum(weight, 1e-6)[..., None]
-            return mean, weight
-        figure, _ = mean_near(inside)
-        behind, seen = mean_near(outside)
+        figure, _ = _window_mean(values, inside, 7)
+        behind, seen = _window_mean(values, outside, 7)
         behind[(seen < 1e-3) | dark_backdrop] = backdrop_value
         across = figure - behind
         return ((values - behind) * across).sum(axis=2) > 0.5 * np.maximum((across * across).sum(axis=2), 1e-9)
 
-    covered = half_covered(rgb, backdrop) | half_covered(_linear_light(rgb), _linear_light(backdrop))
+    covered = half_covered(rgb, backdrop) | half_covered(srgb_to_linear(rgb, np.float32),
+                                                         srgb_to_linear(backdrop, np.float32))
     # Beside a hole what is behind is unknown (the backdrop seen through, or a patch of pale paint,
     # whose rim on the outline a cut at half the way to the backdrop would open into a bay that is
     # then never filled): there a pixel is cut at half the distance of the figure pixels around it.
-    core = inside.astype(np.float32)
-    around = ndimage.uniform_filter(distance * core, 7) / np.maximum(ndimage.uniform_filter(core, 7), 1e-6)
+    around, _ = _window_mean(distance, inside, 7)
     by_hole = ndimage.binary_dilation(enclosed, _disk(2))
     figure_pixel = np.where(by_hole, distance > 0.5 * around, covered) & (distance > threshold / 3.0)
     mask[edge] = figure_pixel[edge]
@@ -643,16 +645,12 @@ def _outline_against_ground(rgb, mask, ground, layers=2, window=5):
     pixels (the render's and the lens's blur)."""
     from scipy import ndimage
 
-    def mean_over(where):
-        weight = ndimage.uniform_filter(where.astype(np.float32), window)
-        return ndimage.uniform_filter(rgb * where[..., None], (window, window, 1)) / np.maximum(weight, 1e-6)[..., None]
-
     for _ in range(layers):
         inner = ndimage.binary_erosion(mask, _disk(1))
         edge = mask & ~inner & ndimage.binary_dilation(ground, _disk(1))
         if not edge.any():
             break
-        figure, beneath = mean_over(inner), mean_over(ground)
+        figure, beneath = _window_mean(rgb, inner, window)[0], _window_mean(rgb, ground, window)[0]
         ground_like = np.linalg.norm(rgb - beneath, axis=2) < np.linalg.norm(rgb - figure, axis=2)
         peeled = edge & ground_like
         mask, ground = mask & ~peeled, ground | peeled

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..core.errors import EStopError
 from ..core.meshcheck import same_triangles
+from ..core.photos import linear_to_srgb, srgb_to_linear
 
 
 def _mesh_of(obj, role):
@@ -194,17 +195,6 @@ def load_image(filepath, what="frame"):
     return image
 
 
-def _linear(srgb):
-    """Photo and file colours are sRGB-encoded; float colour attributes hold linear values."""
-    c = np.clip(np.asarray(srgb, dtype=np.float64), 0.0, 1.0)
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
-
-
-def _srgb(linear):
-    c = np.clip(np.asarray(linear, dtype=np.float64), 0.0, 1.0)
-    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * c ** (1 / 2.4) - 0.055)
-
-
 def new_mesh(name, V, F, colours=None):
     """A mesh datablock from triangle arrays (bulk writes), with optional per-vertex colours
     (N, 3), sRGB-encoded like the photos they come from."""
@@ -219,7 +209,8 @@ def new_mesh(name, V, F, colours=None):
     mesh.polygons.foreach_set("loop_total", np.full(len(F), 3, dtype=np.int32))
     mesh.update()
     if colours is not None:
-        rgba = np.concatenate([_linear(colours), np.ones((len(V), 1))], axis=1)
+        # float colour attributes hold linear values
+        rgba = np.concatenate([srgb_to_linear(colours), np.ones((len(V), 1))], axis=1)
         attribute = mesh.color_attributes.new(PHOTO_COLOURS, 'FLOAT_COLOR', 'POINT')
         attribute.data.foreach_set("color", rgba.astype(np.float32).ravel())
         mesh.color_attributes.active_color = attribute
@@ -261,7 +252,7 @@ def point_colours(obj, name=PHOTO_COLOURS):
         return None
     rgba = np.empty(len(obj.data.vertices) * 4, dtype=np.float32)
     attribute.data.foreach_get("color", rgba)
-    return _srgb(rgba.reshape(-1, 4)[:, :3])
+    return linear_to_srgb(rgba.reshape(-1, 4)[:, :3])
 
 
 PHOTO_TEXTURE = "EStop photo texture"  # the UV layer's name, and the start of the image's and material's

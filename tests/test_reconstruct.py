@@ -4,18 +4,9 @@ import numpy as np
 import pytest
 
 from core.errors import EStopError
+from core.photos import linear_to_srgb, srgb_to_linear
 from core.reconstruct import ReconstructionOptions, reconstruct, silhouette, turntable_pairs
 from shared_data import require_shared
-
-
-def srgb_to_linear(c):
-    c = np.asarray(c, dtype=np.float64)
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
-
-
-def linear_to_srgb(c):
-    c = np.clip(np.asarray(c, dtype=np.float64), 0.0, 1.0)
-    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * c ** (1 / 2.4) - 0.055)
 
 
 def disc_photo(centre, radius, figure_rgb, backdrop_rgb, size=(240, 320), supersample=4):
