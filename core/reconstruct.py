@@ -52,7 +52,9 @@ class ReconstructionOptions:
     hull_dissent: float = 1 / 6
     remove_ground: bool = True        # cut the figure off the ground it stands on (ground_height)
     stereo: bool = True               # False: the visual hull alone
-    stereo_scale: int = 2             # depth maps at 1/stereo_scale of the photo size
+    # depth maps at 1/stereo_scale of the photo size; 0: a depth pixel about half a voxel wide
+    # (stereo_pixel_scale)
+    stereo_scale: int = 0
     depth_samples: int = 48
     hollow_depth: float = 0.15        # deepest hollow searched, as a fraction of the box diagonal
     neighbours: int = 4
@@ -240,23 +242,24 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
                 hull = hull_field(grid, cams, masks, options.hull_dissent, loose)
             hull = cut_below_ground(grid, hull, plane)
     field_ = np.clip(hull / grid.truncation, -1.0, 1.0)
+    scale = options.stereo_scale or stereo_pixel_scale(cams, grid)
     if options.stereo and options.colmap_binary:
         steps.begin("stereo", "Matching the photos (COLMAP PatchMatch)")
         with tempfile.TemporaryDirectory(dir=options.workspace or None) as workspace:
             depths = colmap_depth_maps(options.colmap_binary, cams, masks, _depth_range(cams, grid),
-                                       options.stereo_scale, workspace, steps.report)
+                                       scale, workspace, steps.report)
     elif options.stereo:
         steps.begin("stereo", "Matching the photos (plane sweep)")
         depths = []
         for i in range(len(cams)):
             steps.report(i / len(cams), f"Depth map {i + 1} of {len(cams)}")
-            depths.append(plane_sweep_depth(i, cams, images, masks, grid, hull, options))
+            depths.append(plane_sweep_depth(i, cams, images, masks, grid, hull, options, scale))
         # COLMAP's maps are checked for geometric consistency by PatchMatch itself; the sweep's here
-        depths = consistent_depths(cams, depths, options.stereo_scale, 1.5 * grid.spacing, options.min_agreeing,
+        depths = consistent_depths(cams, depths, scale, 1.5 * grid.spacing, options.min_agreeing,
                                    options.neighbours)
     if options.stereo:
         steps.begin("fusion", "Fusing the depth maps")
-        field_ = fuse_depths(grid, field_, cams, depths, options.stereo_scale)
+        field_ = fuse_depths(grid, field_, cams, depths, scale)
     steps.begin("surface", "Building the surface")
     V, F = surface_from_field(grid, field_, options.poisson_depth)
     if cameras is None:  # solved cameras: stand the figure on the ground (z = 0) at the origin
@@ -1248,12 +1251,26 @@ def _neighbours(index, cams, count, focus, min_angle=4.0, max_angle=45.0):
     return order[:count]
 
 
-def plane_sweep_depth(index, cams, images, masks, grid, hull, options):
-    """Depth map of photo ``index`` (at 1/stereo_scale, NaN where unknown) by a plane sweep whose
-    range per pixel starts where the pixel's ray enters the visual hull."""
+def stereo_pixel_scale(cams, grid):
+    """The depth-map scale (photo pixels per depth pixel) that makes a depth pixel nearest to half
+    a voxel wide (by ratio) where the figure stands, in the median photo. Coarser maps lose what
+    the voxels hold: the painted booth figure at 480x360, a voxel 1.9 photo pixels, scores 0.160 %
+    Chamfer at scale 2 and 0.141 % at scale 1. Finer ones add time and, with the 7-pixel window
+    covering less of the surface, false matches: the painted clay figure at 1024x768 (4.2 photo
+    pixels a voxel) scores 0.189 % at scale 2 and at scale 1 in 2.4x the time; the Middlebury
+    temple's (3.0) stereo loses 0.0015 IoU at scale 1 against scale 2."""
+    focus = grid.origin + 0.5 * grid.spacing * (np.array(grid.shape) - 1)
+    pixels = np.median([np.asarray(c["K"])[0, 0] * grid.spacing / float((np.asarray(c["R"]) @ focus + c["t"])[2])
+                        for c in cams])
+    scales = np.arange(1, max(1, int(pixels)) + 1)
+    return int(scales[np.argmin(np.abs(np.log(pixels / (2.0 * scales))))])
+
+
+def plane_sweep_depth(index, cams, images, masks, grid, hull, options, s):
+    """Depth map of photo ``index`` (at 1/``s`` of its size, NaN where unknown) by a plane sweep
+    whose range per pixel starts where the pixel's ray enters the visual hull."""
     from scipy.ndimage import uniform_filter
 
-    s = options.stereo_scale
     cam = cams[index]
     focus = grid.origin + 0.5 * grid.spacing * (np.array(grid.shape) - 1)
     others = _neighbours(index, cams, options.neighbours, focus)

@@ -126,7 +126,7 @@ def surface_error(result):
 def test_a_colmap_program_makes_the_depth_maps_that_carve_the_hollow(bitten_ball_photos):
     cameras, program, log = bitten_ball_photos
     paths = [c["path"] for c in cameras]
-    options = dict(mode="CALIBRATED", hull_resolution=64, poisson_depth=7)
+    options = dict(mode="CALIBRATED", hull_resolution=64, poisson_depth=7, stereo_scale=2)
     hull = reconstruct(paths, cameras, ReconstructionOptions(stereo=False, **options))
     messages = []
     stereo = reconstruct(paths, cameras, ReconstructionOptions(colmap_binary=program, **options),

@@ -638,3 +638,19 @@ def test_the_turntable_mat_gives_sift_a_thousand_features_where_plain_clay_gives
     assert not np.array_equal(turntable_mat(256, seed=1), turntable_mat(256))
     with pytest.raises(EStopError, match="64 to 12000"):
         turntable_mat(10)
+
+
+def test_depth_maps_are_made_with_a_depth_pixel_nearest_half_a_voxel_wide():
+    """Depth maps coarser than the voxels lose what the hull's grid could hold (the painted booth
+    figure at 480x360, a voxel 1.9 photo pixels: 0.160 % Chamfer at scale 2, 0.141 % at 1); finer
+    ones only cost time and false matches. ``stereo_scale`` 0 chooses by the cameras and the grid."""
+    from core.reconstruct import VoxelGrid, stereo_pixel_scale
+
+    cameras = _ring_cameras((15.0, 40.0))  # 300 px focal length at 3 units: 100 photo pixels a unit
+    chosen = {}
+    for pixels_per_voxel in (1.0, 1.9, 3.0, 4.2, 6.0, 8.0):
+        spacing = pixels_per_voxel / 100.0
+        grid = VoxelGrid(np.full(3, -spacing * 40), spacing, (81, 81, 81))
+        chosen[pixels_per_voxel] = stereo_pixel_scale(cameras, grid)
+    assert chosen == {1.0: 1, 1.9: 1, 3.0: 2, 4.2: 2, 6.0: 3, 8.0: 4}
+    assert ReconstructionOptions().stereo_scale == 0
