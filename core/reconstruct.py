@@ -690,6 +690,10 @@ class VoxelGrid:
         y, x = np.divmod(rest, nx)
         return self.origin + self.spacing * np.stack([x, y, z], axis=1)
 
+    @property
+    def centre(self):
+        return self.origin + 0.5 * self.spacing * (np.array(self.shape) - 1)
+
     def corners(self):
         return self.origin + self.spacing * (np.array(self.shape) - 1) * np.array(
             [[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
@@ -1259,8 +1263,7 @@ def stereo_pixel_scale(cams, grid):
     covering less of the surface, false matches: the painted clay figure at 1024x768 (4.2 photo
     pixels a voxel) scores 0.189 % at scale 2 and at scale 1 in 2.4x the time; the Middlebury
     temple's (3.0) stereo loses 0.0015 IoU at scale 1 against scale 2."""
-    focus = grid.origin + 0.5 * grid.spacing * (np.array(grid.shape) - 1)
-    pixels = np.median([np.asarray(c["K"])[0, 0] * grid.spacing / float((np.asarray(c["R"]) @ focus + c["t"])[2])
+    pixels = np.median([np.asarray(c["K"])[0, 0] * grid.spacing / float((np.asarray(c["R"]) @ grid.centre + c["t"])[2])
                         for c in cams])
     scales = np.arange(1, max(1, int(pixels)) + 1)
     return int(scales[np.argmin(np.abs(np.log(pixels / (2.0 * scales))))])
@@ -1272,8 +1275,7 @@ def plane_sweep_depth(index, cams, images, masks, grid, hull, options, s):
     from scipy.ndimage import uniform_filter
 
     cam = cams[index]
-    focus = grid.origin + 0.5 * grid.spacing * (np.array(grid.shape) - 1)
-    others = _neighbours(index, cams, options.neighbours, focus)
+    others = _neighbours(index, cams, options.neighbours, grid.centre)
     ref = _downsample(_grey(images[index]), s)
     mask = _downsample(masks[index].astype(np.float32), s) > 0.5
     h, w = ref.shape
