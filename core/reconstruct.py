@@ -1263,8 +1263,7 @@ def stereo_pixel_scale(cams, grid):
     covering less of the surface, false matches: the painted clay figure at 1024x768 (4.2 photo
     pixels a voxel) scores 0.189 % at scale 2 and at scale 1 in 2.4x the time; the Middlebury
     temple's (3.0) stereo loses 0.0015 IoU at scale 1 against scale 2."""
-    pixels = np.median([np.asarray(c["K"])[0, 0] * grid.spacing / float((np.asarray(c["R"]) @ grid.centre + c["t"])[2])
-                        for c in cams])
+    pixels = np.median([c["K"][0, 0] * grid.spacing / _project(c, grid.centre[None])[2][0] for c in cams])
     scales = np.arange(1, max(1, int(pixels)) + 1)
     return int(scales[np.argmin(np.abs(np.log(pixels / (2.0 * scales))))])
 
