@@ -557,7 +557,7 @@ def silhouette(image, threshold=0.12, doubtful=False, ground=None):
 
     ``doubtful``: also return the pixels left out that are nearer the threshold than the backdrop
     (a shadowed crevice on a black backdrop, a pale patch on a white one; not shadows on the
-    backdrop), which the hull lets other views outvote.
+    backdrop, nor the outline's blur beside a pale one), which the hull lets other views outvote.
 
     ``ground``: the pixels of a patterned ground (``ground_pixels``), taken out with the outline's
     blur beside them before holes are filled: the backdrop seen between two legs above the mat is a
@@ -637,7 +637,12 @@ def silhouette(image, threshold=0.12, doubtful=False, ground=None):
         mask |= np.isin(holes, 1 + np.flatnonzero(sizes < 0.01 * mask.sum()))
     mask = _main_parts(mask & ~taken)  # (the mat seen through a gap is no hole to fill)
     if doubtful:
-        return mask, ~mask & ~shadow & ~taken & (distance > 0.5 * threshold)
+        # Beside a pale backdrop the pixels just outside the outline are its blur, which the
+        # coverage cut has decided: as doubts they let a few views' rims be outvoted, and the hull
+        # kept a skin the rims had carved (the booth biped 0.193 -> 0.185 % Chamfer without it).
+        # Beside a black one they may be the figure's dim edges, which stay doubtful.
+        near = mask if dark_backdrop else ndimage.binary_dilation(mask, _disk(1))
+        return mask, ~near & ~shadow & ~taken & (distance > 0.5 * threshold)
     return mask
 
 

@@ -95,6 +95,20 @@ def test_silhouettes_mark_a_dim_crevice_on_a_black_backdrop_doubtful_and_not_the
     assert not doubt[~figure].any() and not (mask & doubt).any()
 
 
+def test_silhouettes_leave_the_blur_beside_a_pale_backdrop_out_of_their_doubts():
+    # an antialiased outline: the pixels under half coverage are the backdrop's, decided by the
+    # coverage cut; as doubts they let a few views' rims be outvoted, and the hull keeps a skin
+    ys, xs = np.mgrid[0:240, 0:320]
+    coverage = np.clip((61 - np.hypot(xs + 0.5 - 160, ys + 0.5 - 120)) / 2, 0.0, 1.0)[..., None]  # (a 2-px blur)
+    backdrop, clay = np.array((0.95, 0.95, 0.94)), np.array((0.75, 0.72, 0.69))  # grey clay, as the booth biped
+    photo = np.rint(255 * (coverage * clay + (1 - coverage) * backdrop)).astype(np.uint8)
+    mask, doubt = silhouette(photo, 0.12, doubtful=True)
+    blur = (coverage[..., 0] > 0.2) & ~mask
+    assert blur.sum() > 100  # the outline's under-half pixels, far enough from the backdrop to be doubted
+    assert not doubt.any()  # (nor anything else: the rest is plain backdrop)
+    assert abs(mask.sum() - coverage.sum()) < 0.01 * coverage.sum()
+
+
 def test_silhouettes_keep_a_pale_figures_washed_out_lit_side_but_not_a_pale_grey_beside_it():
     rng = np.random.default_rng(4)
     backdrop = np.array((0.99, 0.99, 0.985))
