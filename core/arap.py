@@ -11,7 +11,9 @@ and each t costs one right-hand side and one back-substitution.
 Beyond the paper, each triangle's rotation angle is taken on the branch
 (angle + 2*pi*k) that agrees with its neighbours, so a limb that curls by more
 than 180 degrees relative to the body follows the real curl instead of
-unwinding the short way round.
+unwinding the short way round. What the key poses keep still (a body while
+one arm moves) is held in place, and the area the held fit falls short of is
+given back along a smooth field that leaves the held parts where they are.
 """
 
 from concurrent.futures import ThreadPoolExecutor
@@ -58,10 +60,11 @@ class ArapInterpolator:
     ``interpolator(t)`` then returns the ``(N, 3)`` vertices at ``t`` in [0, 1], and
     ``interpolator.many(ts)`` several poses with one batched solve. ``keep_still``: what does not
     move between the key poses stays in place (else each part follows its centroid, the
-    baseline the benchmark compares with).
+    baseline the benchmark compares with). ``keep_area``: each in-between's total area is the
+    key poses' blend, (1 - t) A0 + t A1, which the least-squares fit alone falls a little short of.
     """
 
-    def __init__(self, source_vertices, target_vertices, faces, keep_still=True):
+    def __init__(self, source_vertices, target_vertices, faces, keep_still=True, keep_area=True):
         V0 = as_vertices(source_vertices, "source")
         V1 = as_vertices(target_vertices, "target")
         if V0.shape != V1.shape:
@@ -171,6 +174,10 @@ class ArapInterpolator:
         self._component, self._n_comp = component, n_comp
         self._comp_anchor = np.bincount(component, weights=self._anchor, minlength=n_comp)
 
+        self._Fs = Fs
+        self._keep_area = keep_area and m > 0 and len(Fs) > 0
+        self._total_area = self._area.sum(), 0.5 * igl.doublearea(W1, Fs).sum()
+
     def __call__(self, t):
         return self.many([t])[0]
 
@@ -206,6 +213,8 @@ class ArapInterpolator:
         # The corrections at the solved times, known vertices zero: (solved, n, 3)
         corrections = np.zeros((len(solve_at), n, 3))
         corrections[:, :m] = solution.reshape(m, len(solve_at), 3).transpose(1, 0, 2)
+        if self._keep_area:
+            self._restore_area(solve_at, corrections)
         # Each component is shifted so its anchor vertices (the still ones, weighted) keep their
         # place on the linear path, the correction's anchor-weighted mean made zero. The shift and
         # the mixing in t are linear (the weights sum to one), so both act on the few solved times,
@@ -224,6 +233,52 @@ class ArapInterpolator:
         out += (1.0 - ts)[:, None, None] * self.source_vertices
         out += ts[:, None, None] * self.target_vertices
         return out
+
+    def _restore_area(self, ts, corrections):
+        """Gives the solved poses the key poses' blended total area.
+
+        The least-squares fit of interpolated maps that do not fit together exactly shrinks a
+        little, and where still parts are held the moving part takes all of it (the body of a
+        figure raising an arm no longer absorbs the shoulder's share). Each pose is moved along
+        the smoothest field that grows its area (the area gradient through the solve's own
+        factor, so held vertices stay put) by the amount that restores it, to first order: the
+        shortfall is a fraction of a percent. The fields come from a few poses, more where parts
+        turn far (the field turns with them), and the moves are interpolated in t between them
+        (zero at both ends).
+        """
+        m, F, n = self._n_unknown, self._Fs, len(self._W0)
+        inside = np.flatnonzero((ts > 0.0) & (ts < 1.0))
+        if len(inside) == 0:
+            return
+        count = min(len(inside), max(3, int(np.ceil(self._angle.max(initial=0.0) / (0.5 * np.pi)))))
+        samples = np.unique(inside[np.abs(ts[inside][:, None] - (np.arange(count) + 0.5) / count).argmin(axis=0)])
+        gradients = np.empty((m, 3 * len(samples)), order="F")
+        areas, shortfalls, poses = np.empty(len(samples)), np.empty(len(samples)), []
+        for k, i in enumerate(samples):
+            t = ts[i]
+            X = (1.0 - t) * self._W0 + t * self._W1 + corrections[i]
+            poses.append(X)
+            a, b, c = (X[F[:, j]].T for j in range(3))  # component-major corners
+            normal = cross_rows(b - a, c - a)
+            length = np.sqrt((normal * normal).sum(axis=0))
+            unit = np.divide(normal, length, out=np.zeros_like(normal), where=length > 0)
+            corners = np.concatenate([cross_rows(b - c, unit), cross_rows(c - a, unit), cross_rows(a - b, unit)], axis=1)
+            for d in range(3):  # the area's gradient, coordinate d, summed over each vertex's corners
+                gradients[:, 3 * k + d] = 0.5 * np.bincount(F.T.ravel(), weights=corners[d], minlength=n)[:m]
+            areas[k] = 0.5 * length.sum()
+            shortfalls[k] = (1.0 - t) * self._total_area[0] + t * self._total_area[1] - areas[k]
+        fields = self._lu.solve(gradients)
+        reach = (gradients * fields).reshape(m, len(samples), 3).sum(axis=(0, 2))  # area gained per unit move
+        amounts = np.divide(shortfalls, reach, out=np.zeros_like(reach), where=reach > 0)
+        moves = np.zeros((len(samples) + 2, n, 3))  # at t = 0, the samples, t = 1
+        moves[1:-1, :m] = (fields * np.repeat(amounts, 3)).reshape(m, len(samples), 3).transpose(1, 0, 2)
+        # then one secant step on each amount: the Newton step is exact for small shortfalls only
+        for k, X in enumerate(poses):
+            gained = 0.5 * igl.doublearea(X + moves[k + 1], F).sum() - areas[k]
+            if gained != 0.0:
+                moves[k + 1] *= shortfalls[k] / gained
+        knots = np.concatenate([[0.0], ts[samples], [1.0]])
+        corrections += np.tensordot(_lagrange_weights(knots, ts), moves, axes=1)
 
     def _interpolated_gradients(self, t):
         """Per-face target gradients of the x, y, z coordinate functions at t: (3 * faces, 3).

@@ -71,15 +71,16 @@ def print_still_parts(steps=9):
     ts = np.arange(1, steps + 1) / (steps + 1)
     print("Still parts: largest drift of the vertices that move < 0.1 % of the diagonal between the key poses,")
     print("over the in-betweens, % of the diagonal; distortion (mean |relative change|) with still parts")
-    print("held, as a multiple of the centroid rule's (each part following its interpolated centroid);")
+    print("held and the area restored, as a multiple of the centroid rule's (each part following its")
+    print("interpolated centroid, no area restored: the interpolation before issue 13);")
     print("'per face': each triangle's |relative area change| (area-weighted), which the total's signed sum")
     print("can hide: where a body bends a little everywhere and a shoulder shrinks, the changes cancel")
     print(f"{'pair':40s} {'drift: centroid':>15s} {'still parts':>12s} {'area':>7s} {'volume':>7s} {'per face':>9s}")
     worst_drift, worst_area, worst_volume = 0.0, 0.0, 0.0
     for name, V0, V1, F in still_cases():
         runs = []
-        for keep_still in (False, True):
-            frames = ArapInterpolator(V0, V1, F, keep_still=keep_still).many(ts)
+        for held in (False, True):
+            frames = ArapInterpolator(V0, V1, F, keep_still=held, keep_area=held).many(ts)
             report = distortion_report(frames, ts, V0, V1, F, edge_lengths=False)
             runs.append((still_part_drift(frames, ts, V0, V1), report.area_stats["mean_abs"],
                          report.volume_stats["mean_abs"] if report.volume is not None else np.nan,

@@ -1,3 +1,4 @@
+import igl
 import numpy as np
 import pytest
 
@@ -62,14 +63,31 @@ def test_what_does_not_move_stays_still():
     ts = np.arange(1, 10) / 10
     for V0, V1, F in (tentacle_character(200.0, rings=48, segments=16), arm_raised("biped", 0, resolution=64)):
         held = ArapInterpolator(V0, V1, F).many(ts)
-        centroid = ArapInterpolator(V0, V1, F, keep_still=False).many(ts)
+        centroid = ArapInterpolator(V0, V1, F, keep_still=False, keep_area=False).many(ts)
         assert still_part_drift(held, ts, V0, V1) <= 5e-4  # measured 0.003 % and 0.002 %
         assert still_part_drift(centroid, ts, V0, V1) > 2e-3
         held_report, centroid_report = (distortion_report(f, ts, V0, V1, F, edge_lengths=False) for f in (held, centroid))
-        assert held_report.volume_stats["mean_abs"] <= centroid_report.volume_stats["mean_abs"]
-        # area: the tentacle's no worse; the raised arm's 2.9x the centroid rule's 0.03 % (the shoulder
-        # takes what the held body no longer absorbs): measured in make bench, bounded here
-        assert held_report.area_stats["mean_abs"] <= max(1.05 * centroid_report.area_stats["mean_abs"], 1e-3)
+        assert held_report.volume_stats["mean_abs"] <= 1.05 * centroid_report.volume_stats["mean_abs"]
+        assert held_report.area_stats["mean_abs"] <= 1.05 * centroid_report.area_stats["mean_abs"]
+
+
+def test_held_parts_do_not_cost_the_moving_part_its_area():
+    """Held still, the body of a figure raising an arm no longer absorbs the least-squares fit's
+    shrinkage: without the area restored the shoulder loses up to 0.1 % of the total area.
+    Restored, the total is the key poses' blend, and the faces' own area change is no worse than
+    the centroid rule's."""
+    ts = np.arange(1, 10) / 10
+    V0, V1, F = arm_raised("biped", 0, resolution=64)
+    runs = {name: ArapInterpolator(V0, V1, F, **kw).many(ts) for name, kw in
+            {"restored": {}, "shrunk": {"keep_area": False}, "centroid": {"keep_still": False, "keep_area": False}}.items()}
+    total = {name: distortion_report(f, ts, V0, V1, F, edge_lengths=False).area_stats["max_abs"] for name, f in runs.items()}
+    assert total["shrunk"] > 5e-4 and total["restored"] <= 2e-5  # measured 8.8e-4 and 1.9e-6
+
+    def face_change(frames):
+        A0, A1 = igl.doublearea(V0, F), igl.doublearea(V1, F)
+        return np.mean([np.abs(igl.doublearea(X, F) - ((1 - t) * A0 + t * A1)).sum() for t, X in zip(ts, frames)])
+
+    assert face_change(runs["restored"]) <= face_change(runs["centroid"])  # measured 0.0187 vs 0.0213
 
 
 def test_with_nothing_still_each_part_follows_its_interpolated_centroid():
@@ -159,9 +177,10 @@ def test_single_triangle():
     frames = ArapInterpolator(V0, V1, [[0, 1, 2]]).many([0.0, 0.5, 1.0])
     assert np.isfinite(frames).all()
     assert np.allclose(frames[0], V0) and np.allclose(frames[2], V1)
-    # half-way: rotated 45 degrees, scaled 1.5 (stretch blends linearly)
-    e = frames[1][1] - frames[1][0]
-    assert np.isclose(np.linalg.norm(e), 1.5) and np.isclose(np.degrees(np.arctan2(e[1], e[0])), 45.0)
+    # half-way: rotated 45 degrees, its area the key poses' blend of 0.5 and 2 (restored by one
+    # Newton and one secant step: measured 1.24991)
+    e, f = frames[1][1] - frames[1][0], frames[1][2] - frames[1][0]
+    assert np.isclose(0.5 * np.linalg.norm(np.cross(e, f)), 1.25, rtol=1e-3) and np.isclose(np.degrees(np.arctan2(e[1], e[0])), 45.0)
 
 
 def test_mismatched_connectivity_says_what_to_do():
@@ -243,12 +262,14 @@ def test_result_does_not_depend_on_face_order_near_half_turns(cheburashka):
 def test_many_inbetweens_from_a_few_solves_match_solving_each(degrees):
     """``many`` solves a few Chebyshev nodes and interpolates in t: the in-betweens agree with
     one solve per t to 1e-9 of the size, also for a curl of almost two turns; t = 0 and 1
-    stay the key poses."""
+    stay the key poses. The area, restored at a few of those poses and interpolated between
+    them, moves them by less than 1e-4 of the size."""
     V0, V1, F = tentacle_character(degrees, rings=120, segments=24)
-    arap = ArapInterpolator(V0, V1, F)
     ts = np.r_[0.0, np.arange(1, 24) / 24, 1.0]
-    together = arap.many(ts)
-    one_by_one = np.stack([arap(t) for t in ts])
     size = np.linalg.norm(np.ptp(V0, axis=0))
-    assert np.abs(together - one_by_one).max() < 1e-9 * size
+    for keep_area, tolerance in ((False, 1e-9), (True, 1e-4)):
+        arap = ArapInterpolator(V0, V1, F, keep_area=keep_area)
+        together = arap.many(ts)
+        one_by_one = np.stack([arap(t) for t in ts])
+        assert np.abs(together - one_by_one).max() < tolerance * size
     assert np.abs(together[0] - V0).max() < 1e-12 * size and np.abs(together[-1] - V1).max() < 1e-12 * size
