@@ -598,7 +598,7 @@ def silhouette(image, threshold=0.12, doubtful=False, ground=None):
         # joined to the figure are figure. The floor is above the backdrop's own colour noise.
         noise = np.percentile(_chroma(border, backdrop), 99)
         mask = ndimage.binary_propagation(mask, mask=mask | ((chroma > max(hued, 4.0 * noise, 0.01)) & ~shadow))
-    edge = ndimage.binary_dilation(mask, _disk(1)) & ~ndimage.binary_erosion(mask, _disk(1))
+    edge = _dilate(mask, 1) & ~ndimage.binary_erosion(mask, _disk(1))
     # Along the outline a pixel mixes the figure's colour beside it with what is behind it there
     # (the backdrop, the turntable, a shadow on it) by its coverage: it is figure when more than half
     # the way from the one to the other. Light mixes linearly, but whether a photo's values are
@@ -641,7 +641,7 @@ def silhouette(image, threshold=0.12, doubtful=False, ground=None):
         # coverage cut has decided: as doubts they let a few views' rims be outvoted, and the hull
         # kept a skin the rims had carved (the booth biped 0.193 -> 0.185 % Chamfer without it).
         # Beside a black one they may be the figure's dim edges, which stay doubtful.
-        near = mask if dark_backdrop else ndimage.binary_dilation(mask, _disk(1))
+        near = mask if dark_backdrop else _dilate(mask, 1)
         return mask, ~near & ~shadow & ~taken & (distance > 0.5 * threshold)
     return mask
 
