@@ -241,10 +241,9 @@ class ArapInterpolator:
         little, and where still parts are held the moving part takes all of it (the body of a
         figure raising an arm no longer absorbs the shoulder's share). Each pose is moved along
         the smoothest field that grows its area (the area gradient through the solve's own
-        factor, so held vertices stay put) by the amount that restores it, to first order: the
-        shortfall is a fraction of a percent. The fields come from a few poses, more where parts
-        turn far (the field turns with them), and the moves are interpolated in t between them
-        (zero at both ends).
+        factor, so held vertices stay put) by the amount that restores it: a Newton step, then a
+        secant step. The fields come from a few poses, more where parts turn far (the field turns
+        with them), and the moves are interpolated in t between them (zero at both ends).
         """
         m, F, n = self._n_unknown, self._Fs, len(self._W0)
         inside = np.flatnonzero((ts > 0.0) & (ts < 1.0))
@@ -263,7 +262,9 @@ class ArapInterpolator:
             length = np.sqrt((normal * normal).sum(axis=0))
             unit = np.divide(normal, length, out=np.zeros_like(normal), where=length > 0)
             corners = np.concatenate([cross_rows(b - c, unit), cross_rows(c - a, unit), cross_rows(a - b, unit)], axis=1)
-            for d in range(3):  # the area's gradient, coordinate d, summed over each vertex's corners
+            # the area's gradient, coordinate d, summed over each vertex's corners (the cotangent
+            # form, L X, is infinite where a face has collapsed)
+            for d in range(3):
                 gradients[:, 3 * k + d] = 0.5 * np.bincount(F.T.ravel(), weights=corners[d], minlength=n)[:m]
             areas[k] = 0.5 * length.sum()
             shortfalls[k] = (1.0 - t) * self._total_area[0] + t * self._total_area[1] - areas[k]
