@@ -176,7 +176,8 @@ class ArapInterpolator:
 
         self._Fs = Fs
         self._keep_area = keep_area and m > 0 and len(Fs) > 0
-        self._total_area = self._area.sum(), 0.5 * igl.doublearea(W1, Fs).sum()
+        if self._keep_area:
+            self._total_area = self._area.sum(), 0.5 * igl.doublearea(W1, Fs).sum()
 
     def __call__(self, t):
         return self.many([t])[0]

@@ -284,3 +284,16 @@ def middlebury_view_ious(vertices, faces, cameras, box):
         camera = dict(camera, width=image.shape[1], height=image.shape[0])
         ious.append(mask_iou(mesh_mask(vertices, faces, camera), middlebury_silhouette(image, camera, box)))
     return np.array(ious)
+
+
+def face_area_change(frames, ts, source_vertices, target_vertices, faces):
+    """Mean over the in-betweens of sum |A_f(t) - A_f,ref(t)| / sum A_f,ref(t), per triangle f, with
+    A_f,ref the linear blend of the key poses' areas: what the total's signed sum can hide."""
+    F = np.asarray(faces, dtype=np.int64)
+    double_area = lambda V: igl.doublearea(np.asarray(V, dtype=np.float64), F)  # noqa: E731
+    A0, A1 = double_area(source_vertices), double_area(target_vertices)
+    changes = []
+    for t, X in zip(ts, frames):
+        reference = (1 - t) * A0 + t * A1
+        changes.append(np.abs(double_area(X) - reference).sum() / reference.sum())
+    return float(np.mean(changes))

@@ -16,7 +16,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "scripts"))
 
 from core.arap import ArapInterpolator, linear_interpolate  # noqa: E402
-from core.metrics import distortion_report, still_part_drift  # noqa: E402
+from core.metrics import distortion_report, face_area_change, still_part_drift  # noqa: E402
 from core.procedural import arm_raised, tentacle_character  # noqa: E402
 
 SHARED = ROOT.parent / "shared" / "data" / "cheburashka"
@@ -93,19 +93,6 @@ def print_still_parts(steps=9):
     print(f"target: drift <= 0.05 %: worst {100 * worst_drift:.4f} % -> {'met' if worst_drift <= 5e-4 else 'MISSED'}; "
           f"distortion within 5 % of the centroid rule's: worst area {worst_area:.2f}x, volume {worst_volume:.2f}x -> "
           f"{'met' if max(worst_area, worst_volume) <= 1.05 else 'MISSED'}")
-
-
-def face_area_change(frames, ts, V0, V1, F):
-    """Mean over the in-betweens of sum |A_f(t) - A_f,ref(t)| / sum A_f,ref(t), per triangle f, with
-    A_f,ref the linear blend of the key poses' areas."""
-    import igl
-
-    A0, A1 = igl.doublearea(V0, F), igl.doublearea(V1, F)
-    changes = []
-    for t, X in zip(ts, frames):
-        reference = (1 - t) * A0 + t * A1
-        changes.append(np.abs(igl.doublearea(X, F) - reference).sum() / reference.sum())
-    return float(np.mean(changes))
 
 
 def core_timing(label, V0, V1, F, steps):

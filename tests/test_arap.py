@@ -1,10 +1,9 @@
-import igl
 import numpy as np
 import pytest
 
 from core.arap import ArapInterpolator, linear_interpolate, rotation_matrices, rotation_vectors
 from core.errors import EStopError
-from core.metrics import distortion_report, still_part_drift
+from core.metrics import distortion_report, face_area_change, still_part_drift
 from core.procedural import arm_raised, tentacle_character
 
 
@@ -83,11 +82,8 @@ def test_held_parts_do_not_cost_the_moving_part_its_area():
     total = {name: distortion_report(f, ts, V0, V1, F, edge_lengths=False).area_stats["max_abs"] for name, f in runs.items()}
     assert total["shrunk"] > 5e-4 and total["restored"] <= 2e-5  # measured 8.8e-4 and 1.9e-6
 
-    def face_change(frames):
-        A0, A1 = igl.doublearea(V0, F), igl.doublearea(V1, F)
-        return np.mean([np.abs(igl.doublearea(X, F) - ((1 - t) * A0 + t * A1)).sum() for t, X in zip(ts, frames)])
-
-    assert face_change(runs["restored"]) <= face_change(runs["centroid"])  # measured 0.0187 vs 0.0213
+    change = {name: face_area_change(runs[name], ts, V0, V1, F) for name in ("restored", "centroid")}
+    assert change["restored"] <= change["centroid"]  # measured 0.0026 vs 0.0030
 
 
 def test_with_nothing_still_each_part_follows_its_interpolated_centroid():
