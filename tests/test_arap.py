@@ -257,13 +257,14 @@ def test_result_does_not_depend_on_face_order_near_half_turns(cheburashka):
 @pytest.mark.parametrize("degrees", [90.0, 600.0])
 def test_many_inbetweens_from_a_few_solves_match_solving_each(degrees):
     """``many`` solves a few Chebyshev nodes and interpolates in t: the in-betweens agree with
-    one solve per t to 1e-9 of the size, also for a curl of almost two turns; t = 0 and 1
+    one solve per t to 5e-8 of the size (below a float32 shape key's resolution), also for a
+    curl of almost two turns; t = 0 and 1
     stay the key poses. The area, restored at a few of those poses and interpolated between
     them, moves them by less than 1e-4 of the size."""
     V0, V1, F = tentacle_character(degrees, rings=120, segments=24)
     ts = np.r_[0.0, np.arange(1, 24) / 24, 1.0]
     size = np.linalg.norm(np.ptp(V0, axis=0))
-    for keep_area, tolerance in ((False, 1e-9), (True, 1e-4)):
+    for keep_area, tolerance in ((False, 5e-8), (True, 1e-4)):
         arap = ArapInterpolator(V0, V1, F, keep_area=keep_area)
         together = arap.many(ts)
         one_by_one = np.stack([arap(t) for t in ts])
