@@ -228,9 +228,12 @@ class ArapInterpolator:
                                               minlength=self._n_comp) for c in range(3)], axis=1)
                 corrections[k] -= (shift / self._comp_anchor[:, None])[self._component]
         corrections = corrections[:, self._to_internal].reshape(len(solve_at), -1)
-        # (in-betweens, 3N): the solved times' corrections mixed by one matrix product
-        out = (_lagrange_weights(nodes, ts)[:, 1:-1] @ corrections if interpolated else corrections)
-        out = out.reshape((len(ts),) + self.source_vertices.shape)
+        if interpolated:
+            # (in-betweens, 3N) in one matrix product: the solved times' corrections mixed in t, plus the linear path
+            weights = np.hstack([_lagrange_weights(nodes, ts)[:, 1:-1], (1.0 - ts)[:, None], ts[:, None]])
+            basis = np.vstack([corrections, self.source_vertices.reshape(1, -1), self.target_vertices.reshape(1, -1)])
+            return (weights @ basis).reshape((len(ts),) + self.source_vertices.shape)
+        out = corrections.reshape((len(ts),) + self.source_vertices.shape)
         out += (1.0 - ts)[:, None, None] * self.source_vertices
         out += ts[:, None, None] * self.target_vertices
         return out
