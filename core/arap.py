@@ -264,16 +264,8 @@ class ArapInterpolator:
             t = ts[i]
             X = (1.0 - t) * self._W0 + t * self._W1 + corrections[i]
             poses.append(X)
-            a, b, c = (X[F[:, j]].T for j in range(3))  # component-major corners
-            normal = cross_rows(b - a, c - a)
-            length = np.sqrt((normal * normal).sum(axis=0))
-            unit = np.divide(normal, length, out=np.zeros_like(normal), where=length > 0)
-            corners = np.concatenate([cross_rows(b - c, unit), cross_rows(c - a, unit), cross_rows(a - b, unit)], axis=1)
-            # the area's gradient, coordinate d, summed over each vertex's corners (the cotangent
-            # form, L X, is infinite where a face has collapsed)
-            for d in range(3):
-                gradients[:, 3 * k + d] = 0.5 * np.bincount(F.T.ravel(), weights=corners[d], minlength=n)[:m]
-            areas[k] = 0.5 * length.sum()
+            areas[k], gradient = _area_and_gradient(X, F)
+            gradients[:, 3 * k:3 * k + 3] = gradient[:m]
             shortfalls[k] = (1.0 - t) * self._total_area[0] + t * self._total_area[1] - areas[k]
         fields = self._lu.solve(gradients)
         reach = (gradients * fields).reshape(m, len(samples), 3).sum(axis=(0, 2))  # area gained per unit move
@@ -316,6 +308,26 @@ class ArapInterpolator:
         # Column c: the gradient of coordinate c on every face, in igl.grad's
         # row order (all faces' d/dx, then d/dy, then d/dz).
         return out.reshape(-1, 3)
+
+
+def _area_and_gradient(X, F):
+    """The surface's total area and its gradient, (N, 3): each vertex's corners' half the opposite
+    edge turned in the face's plane (the cotangent form, L X, is infinite where a face has collapsed)."""
+    P, FT = np.ascontiguousarray(X.T), np.ascontiguousarray(F.T)
+    corners = np.empty((3, 3, len(F)))  # [coordinate, corner, face]
+    total = 0.0
+    for part in chunks(len(F)):
+        a, b, c = (P[:, FT[j, part]] for j in range(3))  # component-major corners
+        normal = cross_rows(b - a, c - a)
+        length = np.sqrt((normal * normal).sum(axis=0))
+        total += length.sum()
+        unit = np.divide(normal, length, out=np.zeros_like(normal), where=length > 0)
+        corners[:, 0, part] = cross_rows(b - c, unit)
+        corners[:, 1, part] = cross_rows(c - a, unit)
+        corners[:, 2, part] = cross_rows(a - b, unit)
+    vertex = FT.ravel()
+    gradient = np.stack([np.bincount(vertex, weights=corners[d].ravel(), minlength=len(X)) for d in range(3)], axis=1)
+    return 0.5 * total, 0.5 * gradient
 
 
 def _chebyshev_nodes(angles, areas, tolerance=3e-6):
