@@ -311,8 +311,9 @@ class ArapInterpolator:
 
 
 def _area_and_gradient(X, F):
-    """The surface's total area and its gradient, (N, 3): each vertex's corners' half the opposite
-    edge turned in the face's plane (the cotangent form, L X, is infinite where a face has collapsed)."""
+    """The surface's total area and its gradient, (N, 3): at each corner, half the opposite edge
+    turned a quarter in the face's plane, summed per vertex (the cotangent form, L X, is infinite
+    where a face has collapsed)."""
     P, FT = np.ascontiguousarray(X.T), np.ascontiguousarray(F.T)
     corners = np.empty((3, 3, len(F)))  # [coordinate, corner, face]
     total = 0.0
