@@ -176,8 +176,13 @@ class ArapInterpolator:
 
         self._Fs = Fs
         self._keep_area = keep_area and m > 0 and len(Fs) > 0
+        # Chebyshev nodes for the in-betweens (see many) and, for the area step, how far most of the
+        # surface turns (a sliver turned further is no part): both fixed by the key poses
+        self._nodes = _chebyshev_nodes(self._angle, self._area)
         if self._keep_area:
             self._total_area = self._area.sum(), 0.5 * igl.doublearea(W1, Fs).sum()
+            by_angle = np.argsort(self._angle)
+            self._turned = self._angle[by_angle][np.searchsorted(np.cumsum(self._area[by_angle]), 0.99 * self._total_area[0])]
 
     def __call__(self, t):
         return self.many([t])[0]
@@ -196,7 +201,7 @@ class ArapInterpolator:
         # close that is to solving each).
         # Its right-hand side vanishes at t = 0 and t = 1 (so the endpoints are exact, and the
         # end nodes need no solve).
-        nodes = _chebyshev_nodes(self._angle, self._area)
+        nodes = self._nodes
         interpolated = nodes is not None and len(nodes) - 2 < len(ts)
         solve_at = nodes[1:-1] if interpolated else ts
         rhs = np.empty((m, 3 * len(solve_at)), order="F")
@@ -253,10 +258,7 @@ class ArapInterpolator:
         inside = np.flatnonzero((ts > 0.0) & (ts < 1.0))
         if len(inside) == 0:
             return
-        # a field every 72 degrees the parts turn (most of the surface: a sliver turned further is no part)
-        order = np.argsort(self._angle)
-        turned = self._angle[order][np.searchsorted(np.cumsum(self._area[order]), 0.99 * self._area.sum())]
-        count = min(len(inside), max(3, int(np.ceil(turned / (0.4 * np.pi)))))
+        count = min(len(inside), max(3, int(np.ceil(self._turned / (0.4 * np.pi)))))  # a field every 72 degrees
         samples = np.unique(inside[np.abs(ts[inside][:, None] - (np.arange(count) + 0.5) / count).argmin(axis=0)])
         gradients = np.empty((m, 3 * len(samples)), order="F")
         areas, shortfalls, poses = np.empty(len(samples)), np.empty(len(samples)), []

@@ -258,9 +258,8 @@ def test_result_does_not_depend_on_face_order_near_half_turns(cheburashka):
 def test_many_inbetweens_from_a_few_solves_match_solving_each(degrees):
     """``many`` solves a few Chebyshev nodes and interpolates in t: the in-betweens agree with
     one solve per t to 5e-8 of the size (below a float32 shape key's resolution), also for a
-    curl of almost two turns; t = 0 and 1
-    stay the key poses. The area, restored at a few of those poses and interpolated between
-    them, moves them by less than 1e-4 of the size."""
+    curl of almost two turns; t = 0 and 1 stay the key poses. The area, restored at a few of
+    those poses and interpolated between them, moves them by less than 1e-4 of the size."""
     V0, V1, F = tentacle_character(degrees, rings=120, segments=24)
     ts = np.r_[0.0, np.arange(1, 24) / 24, 1.0]
     size = np.linalg.norm(np.ptp(V0, axis=0))
