@@ -17,6 +17,7 @@ def nested_dissection_order(vertices, edges, leaf_size=64, max_depth=30):
     n = len(X)
     if n == 0:
         return np.zeros(0, dtype=np.int64)
+    coordinates = np.ascontiguousarray(X.T)  # (3, n): each coordinate's bincounts read one contiguous row
     u, v = np.asarray(edges, dtype=np.int64).T if len(edges) else (np.zeros(0, np.int64), np.zeros(0, np.int64))
     part = np.zeros(n, dtype=np.int64)
     active = np.ones(n, dtype=bool)
@@ -35,16 +36,16 @@ def nested_dissection_order(vertices, edges, leaf_size=64, max_depth=30):
         idx, p = idx[big], p[big]
         if len(idx) == 0:
             break
-        P = X[idx]
-        mean = np.stack([np.bincount(p, P[:, a], k) for a in range(3)], axis=1) / np.maximum(count, 1)[:, None]
-        spread = np.stack([np.bincount(p, (P[:, a] - mean[p, a]) ** 2, k) for a in range(3)], axis=1)
-        axis = np.argmax(spread, axis=1)[p]
-        rows = np.arange(len(idx))
-        side = (P[rows, axis] > mean[p, axis]).astype(np.int64)
-        child = np.full(n, -1, dtype=np.int64)
+        P = coordinates[:, idx]
+        mean = np.stack([np.bincount(p, P[a], k) for a in range(3)]) / np.maximum(count, 1)
+        spread = np.stack([np.bincount(p, (P[a] - mean[a, p]) ** 2, k) for a in range(3)])
+        axis = np.argmax(spread, axis=0)[p]
+        side = (P[axis, np.arange(len(idx))] > mean[axis, p]).astype(np.int64)
+        child = np.full(n, -1, dtype=np.int32)
         child[idx] = 2 * p + side
         cu, cv = child[u], child[v]
-        crossing = (cu >= 0) & (cv >= 0) & (cu != cv) & ((cu >> 1) == (cv >> 1))
+        # the two halves of one part differ in the last bit only (and -1, not split, pairs with no part)
+        crossing = np.flatnonzero((cu ^ cv) == 1)
         on_sep = np.zeros(n, dtype=bool)
         on_sep[np.where((cu[crossing] & 1) == 0, u[crossing], v[crossing])] = True
         cut = on_sep[idx]
