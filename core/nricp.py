@@ -317,17 +317,18 @@ def _fit(space, target, landmarks, places, opts, diagonal, report):
         if report(step / (len(opts.stiffness) + 1), f"Registering: stiffness {stiffness:g}") is False:
             raise EStopError("Registration cancelled.")
         start = time.perf_counter()
+        share = opts.geodesic_weight * 0.5 ** step if geodesic and step < opts.geodesic_steps else 0.0
+        if share:
+            target_joint = cKDTree(np.concatenate([Vt / size, share * Gt], axis=1))  # the same all step
         for iteration in range(1, opts.iterations + 1):
             if (iteration - 1) % opts.refresh_every == 0:
                 # Correspondences, normals and weights change slowly: between refreshes only the
                 # points move along the planes, so the data term's matrix is kept.
                 X = M @ theta
                 normals = igl.per_vertex_normals(X, space.F)
-                share = opts.geodesic_weight * 0.5 ** step if geodesic and step < opts.geodesic_steps else 0.0
                 if share:
                     # Source samples to the target vertex nearest in position and geodesic place.
-                    joint = cKDTree(np.concatenate([Vt / size, share * Gt], axis=1))
-                    j = joint.query(np.concatenate([X[samples] / size, share * Gs[samples]], axis=1))[1]
+                    j = target_joint.query(np.concatenate([X[samples] / size, share * Gs[samples]], axis=1))[1]
                     closest, n_t = Vt[j], target.vertex_normals[j]
                     ok = ~target.boundary_vertex[j]
                 else:
