@@ -106,8 +106,9 @@ class ArapInterpolator:
         gauge = np.full(n_comp, -1)
         candidates = np.flatnonzero(referenced & ~pinned[component])[::-1]
         gauge[component[candidates]] = candidates
-        known = np.union1d(np.flatnonzero(~referenced), gauge[gauge >= 0])
-        unknown = np.setdiff1d(np.arange(n), known)
+        is_known = ~referenced
+        is_known[gauge[gauge >= 0]] = True
+        known, unknown = np.flatnonzero(is_known), np.flatnonzero(~is_known)
 
         # One internal numbering: the unknowns in nested-dissection order (the
         # factor needs no further permutation, and neighbours sit close in
