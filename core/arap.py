@@ -37,6 +37,8 @@ _DEGENERATE_AREA = 1e-14
 # exp(-(d / (STILL_SCALE * diagonal))^2): 0.78 at 0.1 % of the figure's size, 0.02 at 0.4 %.
 STILL_SCALE = 0.002
 STILL_FLOOR = 1e-3  # relative weight every vertex keeps: with nothing still, the area-weighted centroid
+STILL_EXACT = 1e-3
+STILL_DEPTH = 4
 STILL_PIN = 0.5  # how hard a still vertex is held, against the Laplacian's mean diagonal (from 0.2
 # to 2 every case of bench_arap's still-parts table stays within 0.03 %)
 # Weight of the uniform-Laplacian term that keeps the system positive definite
@@ -108,6 +110,13 @@ class ArapInterpolator:
         gauge[component[candidates]] = candidates
         is_known = ~referenced
         is_known[gauge[gauge >= 0]] = True
+        # Deep inside a held part the correction dies out within a few rings of its edge (the pin
+        # screens it), so vertices that far in are held exactly, not solved: on a figure that keeps
+        # its body still, a system of half the size.
+        deep = referenced & pinned[component] & (stillness > 1.0 - STILL_EXACT)
+        for _ in range(STILL_DEPTH):
+            deep &= (ring @ ~deep) == 0
+        is_known |= deep
         known, unknown = np.flatnonzero(is_known), np.flatnonzero(~is_known)
 
         # One internal numbering: the unknowns in nested-dissection order (the
@@ -143,13 +152,18 @@ class ArapInterpolator:
         else:
             self._GtM = sp.csr_matrix((n, 0))
             L = sp.csc_matrix((n, n))
+        # Only the unknowns' rows of the right-hand side are solved for, and only the faces that touch
+        # an unknown reach them: with the faces sorted by their first vertex, a leading run of them.
+        m = self._n_unknown
+        self._solved_faces = int(np.searchsorted(Fs.min(axis=1), m)) if len(Fs) else 0
+        columns = np.concatenate([np.arange(self._solved_faces) + k * len(Fs) for k in range(3)])
+        self._GtM = self._GtM[:m][:, columns]
         # L X_lin(t) = (1 - t) L W0 + t L W1: two products now instead of one per step.
-        self._L_W0, self._L_W1 = L @ W0, L @ W1
+        self._L_W0, self._L_W1 = L[:m] @ W0, L[:m] @ W1
         adjacency = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
         adjacency = (adjacency + adjacency.T).tocsr()
         uniform = sp.diags(np.asarray(adjacency.sum(axis=1)).ravel()) - adjacency
         scale = L.diagonal().mean() if len(Fs) else 1.0
-        m = self._n_unknown
         # Still vertices are pinned to their place (the correction to the linear path pulled to
         # zero there), so the solve cannot bend what the key poses keep still.
         stillness = stillness[order]
@@ -160,11 +174,15 @@ class ArapInterpolator:
         with ThreadPoolExecutor(max_workers=1) as pool:
             factor = pool.submit(splu, system, permc_spec="NATURAL", diag_pivot_thresh=0.0,
                                  options={"SymmetricMode": True}) if m else None
-            principal, stretch = _face_rotations_and_stretches(W0, W1, Fs)
-            rotation = _consistent_branches(principal, Fs)
-            self._angle = np.linalg.norm(rotation, axis=1)
+            # only where a solve reaches: the faces of the exactly held parts do not turn
+            moving = Fs[:self._solved_faces]
+            principal, stretch = _face_rotations_and_stretches(W0, W1, moving)
+            rotation = _consistent_branches(principal, moving)
+            angle = np.linalg.norm(rotation, axis=1)
             with np.errstate(invalid="ignore", divide="ignore"):
-                self._axis = np.ascontiguousarray(np.where(self._angle[:, None] > 0, rotation / self._angle[:, None], 0.0).T)
+                self._axis = np.ascontiguousarray(np.where(angle[:, None] > 0, rotation / angle[:, None], 0.0).T)
+            self._angle = np.zeros(len(Fs))
+            self._angle[:self._solved_faces] = angle
             self._stretch_columns = stretch  # [column d, coordinate, face]
             self._lu = factor.result() if m else None
 
@@ -211,7 +229,7 @@ class ArapInterpolator:
             full = self._GtM @ self._interpolated_gradients(t)
             full -= (1.0 - t) * self._L_W0
             full -= t * self._L_W1
-            rhs[:, 3 * i:3 * i + 3] = full[:m]
+            rhs[:, 3 * i:3 * i + 3] = full
 
         # numpy's and scipy.sparse's loops release the GIL: two times at once on two cores
         with ThreadPoolExecutor(max_workers=2) as pool:
@@ -284,14 +302,15 @@ class ArapInterpolator:
         corrections += np.tensordot(_lagrange_weights(knots, ts), moves, axes=1)
 
     def _interpolated_gradients(self, t):
-        """Per-face target gradients of the x, y, z coordinate functions at t: (3 * faces, 3).
+        """Per-face target gradients of the x, y, z coordinate functions at t, on the faces that touch
+        an unknown: (3 * those faces, 3).
 
         Column d of A(t) = R(t) S(t) is R(t) applied to column d of
         S(t) = (1 - t) I + t S, by Rodrigues' formula on component-major arrays:
         a few dozen flat numpy operations instead of stacks of 3x3 products.
         """
-        out = np.empty((3, len(self._angle), 3))  # [column d, face, coordinate]
-        for part in chunks(len(self._angle)):
+        out = np.empty((3, self._solved_faces, 3))  # [column d, face, coordinate]
+        for part in chunks(self._solved_faces):
             angle = t * self._angle[part]
             c, s = np.cos(angle), np.sin(angle)
             omc = 1.0 - c
