@@ -535,7 +535,11 @@ def _consistent_branches(rotation_vectors, faces):
     angle = np.linalg.norm(r, axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
         axis = np.where(angle[:, None] > 1e-12, r / angle[:, None], 0.0)
-    adjacency = sp.triu(igl.facet_adjacency_matrix(faces), k=1).tocoo()
+    # faces across each edge (one per edge where it is non-manifold), each pair once
+    across = igl.triangle_triangle_adjacency(faces)[0].ravel()
+    face = np.repeat(np.arange(m), 3)
+    keep = across > face
+    adjacency = sp.coo_matrix((np.ones(keep.sum()), (face[keep], across[keep])), shape=(m, m)).tocsr().tocoo()
     i, j = adjacency.row, adjacency.col
     quaternion = np.concatenate([np.cos(angle / 2)[:, None], np.sin(angle / 2)[:, None] * axis], axis=1)
     # 1 - |q_i . q_j| grows with the angle of R_i^T R_j; the offset keeps every edge in the graph.
