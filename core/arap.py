@@ -273,7 +273,9 @@ class ArapInterpolator:
         secant step. The fields come from a few poses, more where parts turn far (the field turns
         with them), and the moves are interpolated in t between them (zero at both ends).
         """
-        m, F, n = self._n_unknown, self._Fs, len(self._W0)
+        m, n = self._n_unknown, len(self._W0)
+        # the moves reach only the faces that touch an unknown; the rest keep their area
+        F, held = self._Fs[:self._solved_faces], self._Fs[self._solved_faces:]
         inside = np.flatnonzero((ts > 0.0) & (ts < 1.0))
         if len(inside) == 0:
             return
@@ -287,7 +289,8 @@ class ArapInterpolator:
             poses.append(X)
             areas[k], gradient = _area_and_gradient(X, F)
             gradients[:, 3 * k:3 * k + 3] = gradient[:m]
-            shortfalls[k] = (1.0 - t) * self._total_area[0] + t * self._total_area[1] - areas[k]
+            held_area = 0.5 * igl.doublearea(X, held).sum() if len(held) else 0.0
+            shortfalls[k] = (1.0 - t) * self._total_area[0] + t * self._total_area[1] - areas[k] - held_area
         fields = self._lu.solve(gradients)
         reach = (gradients * fields).reshape(m, len(samples), 3).sum(axis=(0, 2))  # area gained per unit move
         amounts = np.divide(shortfalls, reach, out=np.zeros_like(reach), where=reach > 0)

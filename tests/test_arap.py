@@ -70,6 +70,23 @@ def test_what_does_not_move_stays_still():
         assert held_report.area_stats["mean_abs"] <= 1.05 * centroid_report.area_stats["mean_abs"]
 
 
+def test_deep_in_a_held_part_holding_exactly_is_solving(monkeypatch):
+    """Vertices a few rings inside a held part are held exactly, not solved (a smaller system):
+    the in-betweens are those of solving every vertex, give or take the area step, which no
+    longer inflates the held part a little (measured 6e-7 and 7e-5 of the size)."""
+    import core.arap
+
+    ts = np.arange(1, 10) / 10
+    for V0, V1, F in (tentacle_character(200.0, rings=48, segments=16), arm_raised("biped", 0, resolution=64)):
+        shortcut = ArapInterpolator(V0, V1, F)
+        assert shortcut._n_unknown < 0.9 * len(V0)  # measured 0.78 and 0.23
+        with monkeypatch.context() as patch:
+            patch.setattr(core.arap, "STILL_EXACT", 0.0)  # no vertex that still: every vertex solved
+            solved = ArapInterpolator(V0, V1, F)
+        assert solved._n_unknown == len(V0)
+        assert np.abs(shortcut.many(ts) - solved.many(ts)).max() <= 2e-4 * diagonal(V0)
+
+
 def test_held_parts_do_not_cost_the_moving_part_its_area():
     """Held still, the body of a figure raising an arm no longer absorbs the least-squares fit's
     shrinkage: without the area restored the shoulder loses up to 0.1 % of the total area.
