@@ -144,36 +144,16 @@ class ArapInterpolator:
         Fs = Fw[solid]
         self._area = area0[solid]
 
-        # Area-weighted Poisson system: L = G^T M G is the cotangent Laplacian.
-        if len(Fs):
-            G = igl.grad(W0, Fs)
-            self._GtM = (G.T @ sp.diags(np.tile(self._area, 3))).tocsr()
-            L = (self._GtM @ G).tocsc()
-        else:
-            self._GtM = sp.csr_matrix((n, 0))
-            L = sp.csc_matrix((n, n))
         # Only the unknowns' rows of the right-hand side are solved for, and only the faces that touch
         # an unknown reach them: with the faces sorted by their first vertex, a leading run of them.
         m = self._n_unknown
         self._solved_faces = int(np.searchsorted(Fs.min(axis=1), m)) if len(Fs) else 0
-        columns = np.concatenate([np.arange(self._solved_faces) + k * len(Fs) for k in range(3)])
-        self._GtM = self._GtM[:m][:, columns]
-        # L X_lin(t) = (1 - t) L W0 + t L W1: two products now instead of one per step.
-        self._L_W0, self._L_W1 = L[:m] @ W0, L[:m] @ W1
-        adjacency = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
-        adjacency = (adjacency + adjacency.T).tocsr()
-        uniform = sp.diags(np.asarray(adjacency.sum(axis=1)).ravel()) - adjacency
-        scale = L.diagonal().mean() if len(Fs) else 1.0
-        # Still vertices are pinned to their place (the correction to the linear path pulled to
-        # zero there), so the solve cannot bend what the key poses keep still.
         stillness = stillness[order]
-        pin = sp.diags(STILL_PIN * scale * np.where(pinned[component], stillness, 0.0))
-        system = (L + _REGULARISATION * scale * uniform + pin).tocsc()[:m, :m]
-        # SPD, already in a fill-reducing order: a Cholesky factorisation in LU form. SuperLU
-        # releases the GIL, so it runs on the second core while the rotations are found.
+        held = np.where(pinned[component], stillness, 0.0)
+        # The system is built and factored on the second core while the rotations are found on this
+        # one: scipy's sparse products and SuperLU release the GIL.
         with ThreadPoolExecutor(max_workers=1) as pool:
-            factor = pool.submit(splu, system, permc_spec="NATURAL", diag_pivot_thresh=0.0,
-                                 options={"SymmetricMode": True}) if m else None
+            factor = pool.submit(self._factor_system, Fs, edges, held)
             # only where a solve reaches: the faces of the exactly held parts do not turn
             moving = Fs[:self._solved_faces]
             principal, stretch = _face_rotations_and_stretches(W0, W1, moving)
@@ -184,7 +164,7 @@ class ArapInterpolator:
             self._angle = np.zeros(len(Fs))
             self._angle[:self._solved_faces] = angle
             self._stretch_columns = stretch  # [column d, coordinate, face]
-            self._lu = factor.result() if m else None
+            self._lu = factor.result()
 
         mass = vertex_areas(W0, Fw) + vertex_areas(W1, Fw)
         comp_mass = np.bincount(component, weights=mass, minlength=n_comp)
@@ -202,6 +182,34 @@ class ArapInterpolator:
             self._total_area = self._area.sum(), 0.5 * igl.doublearea(W1, Fs).sum()
             by_angle = np.argsort(self._angle)
             self._turned = self._angle[by_angle][np.searchsorted(np.cumsum(self._area[by_angle]), 0.99 * self._total_area[0])]
+
+    def _factor_system(self, Fs, edges, held):
+        """Builds what the right-hand sides need and returns the system's factor (None without unknowns).
+
+        ``held``: each vertex's stillness where its part is held, else 0."""
+        W0, W1, m = self._W0, self._W1, self._n_unknown
+        n = len(W0)
+        # Area-weighted Poisson system: L = G^T M G is the cotangent Laplacian; its unknowns' rows
+        # need only the faces that touch an unknown.
+        solved = Fs[:self._solved_faces]
+        if len(solved):
+            G = igl.grad(W0, solved)
+            self._GtM = (G.T @ sp.diags(np.tile(self._area[:len(solved)], 3))).tocsr()[:m]
+            L = self._GtM @ G
+            # its mean diagonal over all vertices, the sum over faces of |e|^2 / (4 area), sets the scale
+            scale = (igl.squared_edge_lengths(W0, Fs).sum(axis=1) / (4.0 * self._area)).sum() / n
+        else:
+            self._GtM, L, scale = sp.csr_matrix((m, 0)), sp.csr_matrix((m, n)), 1.0
+        # L X_lin(t) = (1 - t) L W0 + t L W1: two products now instead of one per step.
+        self._L_W0, self._L_W1 = L @ W0, L @ W1
+        adjacency = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+        adjacency = (adjacency + adjacency.T).tocsr()
+        uniform = sp.diags(np.asarray(adjacency.sum(axis=1)).ravel()) - adjacency
+        # Still vertices are pinned to their place (the correction to the linear path pulled to
+        # zero there), so the solve cannot bend what the key poses keep still.
+        system = (L[:, :m] + (_REGULARISATION * scale * uniform + sp.diags(STILL_PIN * scale * held))[:m, :m]).tocsc()
+        # SPD, already in a fill-reducing order: a Cholesky factorisation in LU form.
+        return splu(system, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True}) if m else None
 
     def __call__(self, t):
         return self.many([t])[0]
