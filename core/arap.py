@@ -242,7 +242,7 @@ class ArapInterpolator:
         # numpy's and scipy.sparse's loops release the GIL: two times at once on two cores
         with ThreadPoolExecutor(max_workers=2) as pool:
             list(pool.map(right_hand_side, range(len(solve_at)), solve_at))
-        solution = self._lu.solve(rhs) if m else rhs
+        solution = self._solve(rhs) if m else rhs
         # The corrections at the solved times, known vertices zero: (solved, n, 3)
         corrections = np.zeros((len(solve_at), n, 3))
         corrections[:, :m] = solution.reshape(m, len(solve_at), 3).transpose(1, 0, 2)
@@ -269,6 +269,15 @@ class ArapInterpolator:
         out += (1.0 - ts)[:, None, None] * self.source_vertices
         out += ts[:, None, None] * self.target_vertices
         return out
+
+    def _solve(self, columns):
+        """The factor's back-substitution, half the columns on each core: SuperLU releases the GIL,
+        and its solve is bound by reading the factor, which two cores read a little faster."""
+        half = columns.shape[1] // 2
+        if half == 0:
+            return self._lu.solve(columns)
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            return np.hstack(list(pool.map(self._lu.solve, (columns[:, :half], columns[:, half:]))))
 
     def _restore_area(self, ts, corrections):
         """Gives the solved poses the key poses' blended total area.
@@ -299,7 +308,7 @@ class ArapInterpolator:
             gradients[:, 3 * k:3 * k + 3] = gradient[:m]
             held_area = 0.5 * igl.doublearea(X, held).sum() if len(held) else 0.0
             shortfalls[k] = (1.0 - t) * self._total_area[0] + t * self._total_area[1] - areas[k] - held_area
-        fields = self._lu.solve(gradients)
+        fields = self._solve(gradients)
         reach = (gradients * fields).reshape(m, len(samples), 3).sum(axis=(0, 2))  # area gained per unit move
         amounts = np.divide(shortfalls, reach, out=np.zeros_like(reach), where=reach > 0)
         moves = np.zeros((len(samples) + 2, n, 3))  # at t = 0, the samples, t = 1
