@@ -6,14 +6,12 @@ the relative change (A(t) - A_ref) / A_ref. The same is done for the signed
 enclosed volume (closed meshes only) and, per edge, for the edge lengths.
 """
 
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import igl
 import numpy as np
 import scipy.sparse as sp
 
-from .elementwise import chunks, cross_rows
 from .meshcheck import bounding_box_diagonal
 
 
@@ -26,27 +24,17 @@ def area_and_volume(vertices, faces):
 def areas_and_volumes(poses, faces):
     """Surface areas and signed enclosed volumes of several poses of one mesh: two (K,) arrays.
 
-    The poses are laid out (coordinate, vertex, pose), so one gather of a face's corners serves
-    every pose: the per-face work of many in-betweens at once. numpy's loops release the GIL, so
-    the two halves of the faces go to two cores."""
-    P = np.ascontiguousarray(np.transpose(np.asarray(poses, dtype=np.float64), (2, 1, 0)))
+    Both by libigl per pose (the volume is centroid's surface integral, sum of a . (b x c) / 6):
+    at 200k faces about twice as fast as numpy's gathers and cross products."""
     F = np.asarray(faces, dtype=np.int64)
-
-    def sums(parts):
-        area, volume = np.zeros(P.shape[2]), np.zeros(P.shape[2])
-        for part in parts:
-            a, b, c = (P[:, F[part, k]] for k in range(3))
-            normal = cross_rows(b - a, c - a)
-            volume += (a * normal).sum(axis=(0, 1)) / 6.0  # a . ((b - a) x (c - a)) = a . (b x c)
-            area += 0.5 * np.sqrt((normal * normal).sum(axis=0)).sum(axis=0)
+    area, volume = np.zeros(len(poses)), np.zeros(len(poses))
+    if len(F) == 0:
         return area, volume
-
-    parts = chunks(len(F), max(256, 16384 // max(P.shape[2], 1)))
-    if len(parts) < 8:  # not worth a thread
-        return sums(parts)
-    with ThreadPoolExecutor(max_workers=2) as pool:
-        halves = list(pool.map(sums, (parts[:len(parts) // 2], parts[len(parts) // 2:])))
-    return halves[0][0] + halves[1][0], halves[0][1] + halves[1][1]
+    for k, X in enumerate(poses):
+        X = np.ascontiguousarray(X, dtype=np.float64)
+        area[k] = 0.5 * igl.doublearea(X, F).sum()
+        volume[k] = igl.centroid(X, F)[1]
+    return area, volume
 
 
 def vertex_areas(vertices, faces):
