@@ -150,10 +150,13 @@ class ArapInterpolator:
         self._solved_faces = int(np.searchsorted(Fs.min(axis=1), m)) if len(Fs) else 0
         stillness = stillness[order]
         held = np.where(pinned[component], stillness, 0.0)
-        # The system is built and factored on the second core while the rotations are found on this
-        # one: scipy's sparse products and SuperLU release the GIL.
+        # The system is built and factored on the second core while the rotations, and then the
+        # right-hand sides at the Chebyshev nodes, are found on this one: scipy's sparse products and
+        # SuperLU release the GIL.
         with ThreadPoolExecutor(max_workers=1) as pool:
-            factor = pool.submit(self._factor_system, Fs, edges, held)
+            system = pool.submit(self._poisson_system, Fs, edges, held)
+            factor = pool.submit(lambda: splu(system.result(), permc_spec="NATURAL", diag_pivot_thresh=0.0,
+                                              options={"SymmetricMode": True}) if m else None)
             # only where a solve reaches: the faces of the exactly held parts do not turn
             moving = Fs[:self._solved_faces]
             principal, stretch = _face_rotations_and_stretches(W0, W1, moving)
@@ -164,6 +167,16 @@ class ArapInterpolator:
             self._angle = np.zeros(len(Fs))
             self._angle[:self._solved_faces] = angle
             self._stretch_columns = stretch  # [column d, coordinate, face]
+            # Chebyshev nodes for the in-betweens (see many), fixed by the key poses
+            self._nodes = _chebyshev_nodes(self._angle, self._area)
+            # the right-hand sides at the nodes, one by one while the factor is not done (many does the rest)
+            system.result()
+            inner = self._nodes[1:-1] if self._nodes is not None else np.zeros(0)
+            self._node_rhs = np.empty((m, 3 * len(inner)), order="F")
+            self._node_rhs_done = 0
+            while self._node_rhs_done < len(inner) and not factor.done():
+                self._right_hand_sides(inner, self._node_rhs, [self._node_rhs_done], threads=1)
+                self._node_rhs_done += 1
             self._lu = factor.result()
 
         mass = vertex_areas(W0, Fw) + vertex_areas(W1, Fw)
@@ -175,16 +188,14 @@ class ArapInterpolator:
 
         self._Fs = Fs
         self._keep_area = keep_area and m > 0 and len(Fs) > 0
-        # Chebyshev nodes for the in-betweens (see many) and, for the area step, how far most of the
-        # surface turns (a sliver turned further is no part): both fixed by the key poses
-        self._nodes = _chebyshev_nodes(self._angle, self._area)
+        # for the area step, how far most of the surface turns (a sliver turned further is no part)
         if self._keep_area:
             self._total_area = self._area.sum(), 0.5 * igl.doublearea(W1, Fs).sum()
             by_angle = np.argsort(self._angle)
             self._turned = self._angle[by_angle][np.searchsorted(np.cumsum(self._area[by_angle]), 0.99 * self._total_area[0])]
 
-    def _factor_system(self, Fs, edges, held):
-        """Builds what the right-hand sides need and returns the system's factor (None without unknowns).
+    def _poisson_system(self, Fs, edges, held):
+        """Builds what the right-hand sides need and returns the system on the unknowns.
 
         ``held``: each vertex's stillness where its part is held, else 0."""
         W0, W1, m = self._W0, self._W1, self._n_unknown
@@ -207,9 +218,23 @@ class ArapInterpolator:
         uniform = sp.diags(np.asarray(adjacency.sum(axis=1)).ravel()) - adjacency
         # Still vertices are pinned to their place (the correction to the linear path pulled to
         # zero there), so the solve cannot bend what the key poses keep still.
-        system = (L[:, :m] + (_REGULARISATION * scale * uniform + sp.diags(STILL_PIN * scale * held))[:m, :m]).tocsc()
-        # SPD, already in a fill-reducing order: a Cholesky factorisation in LU form.
-        return splu(system, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True}) if m else None
+        # SPD, already in a fill-reducing order: factored as a Cholesky factorisation in LU form
+        return (L[:, :m] + (_REGULARISATION * scale * uniform + sp.diags(STILL_PIN * scale * held))[:m, :m]).tocsc()
+
+    def _right_hand_sides(self, ts, rhs, which, threads=2):
+        """Fills columns 3 i to 3 i + 2 of ``rhs`` (unknowns, 3 len(ts)), for each i in ``which``, with
+        the corrections' right-hand side at ts[i], x y z."""
+
+        def right_hand_side(i):
+            full = self._GtM @ self._interpolated_gradients(ts[i])
+            full -= (1.0 - ts[i]) * self._L_W0
+            full -= ts[i] * self._L_W1
+            rhs[:, 3 * i:3 * i + 3] = full
+
+        # numpy's and scipy.sparse's loops release the GIL: two times at once on two cores
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            list(pool.map(right_hand_side, which))
+        return rhs
 
     def __call__(self, t):
         return self.many([t])[0]
@@ -231,17 +256,11 @@ class ArapInterpolator:
         nodes = self._nodes
         interpolated = nodes is not None and len(nodes) - 2 < len(ts)
         solve_at = nodes[1:-1] if interpolated else ts
-        rhs = np.empty((m, 3 * len(solve_at)), order="F")
-
-        def right_hand_side(i, t):
-            full = self._GtM @ self._interpolated_gradients(t)
-            full -= (1.0 - t) * self._L_W0
-            full -= t * self._L_W1
-            rhs[:, 3 * i:3 * i + 3] = full
-
-        # numpy's and scipy.sparse's loops release the GIL: two times at once on two cores
-        with ThreadPoolExecutor(max_workers=2) as pool:
-            list(pool.map(right_hand_side, range(len(solve_at)), solve_at))
+        if interpolated:  # at the nodes: those the constructor did not find while it waited for the factor
+            rhs = self._right_hand_sides(solve_at, self._node_rhs, range(self._node_rhs_done, len(solve_at)))
+            self._node_rhs_done = len(solve_at)
+        else:
+            rhs = self._right_hand_sides(solve_at, np.empty((m, 3 * len(solve_at)), order="F"), range(len(solve_at)))
         solution = self._solve(rhs) if m else rhs
         # The corrections at the solved times, known vertices zero: (solved, n, 3)
         corrections = np.zeros((len(solve_at), n, 3))
