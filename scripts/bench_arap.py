@@ -97,8 +97,14 @@ def print_still_parts(steps=9):
 
 def core_timing(label, V0, V1, F, steps):
     ts = np.arange(1, steps + 1) / (steps + 1)
-    factor, interpolator = best_of(3, lambda: ArapInterpolator(V0, V1, F))
-    solve, _ = best_of(3, lambda: interpolator.many(ts))
+    runs = []
+    for _ in range(3):  # a fresh interpolator each time: it keeps work for its first many()
+        start = time.perf_counter()
+        interpolator = ArapInterpolator(V0, V1, F)
+        built = time.perf_counter()
+        interpolator.many(ts)
+        runs.append((built - start, time.perf_counter() - built))
+    factor, solve = min(runs, key=sum)
     print(f"{label:30s} V={len(V0):7,d} F={len(F):7,d}  factor {factor * 1e3:8.1f} ms   "
           f"per step {solve / steps * 1e3:7.2f} ms   {steps} steps incl. factor {(factor + solve) * 1e3:8.1f} ms")
     return factor + solve
