@@ -37,6 +37,8 @@ _DEGENERATE_AREA = 1e-14
 # exp(-(d / (STILL_SCALE * diagonal))^2): 0.78 at 0.1 % of the figure's size, 0.02 at 0.4 %.
 STILL_SCALE = 0.002
 STILL_FLOOR = 1e-3  # relative weight every vertex keeps: with nothing still, the area-weighted centroid
+# Held exactly, not solved: vertices stiller than 1 - STILL_EXACT (a move under 3 % of STILL_SCALE)
+# with all of their neighbours STILL_DEPTH rings out
 STILL_EXACT = 1e-3
 STILL_DEPTH = 4
 STILL_PIN = 0.5  # how hard a still vertex is held, against the Laplacian's mean diagonal (from 0.2
@@ -111,8 +113,8 @@ class ArapInterpolator:
         is_known = ~referenced
         is_known[gauge[gauge >= 0]] = True
         # Deep inside a held part the correction dies out within a few rings of its edge (the pin
-        # screens it), so vertices that far in are held exactly, not solved: on a figure that keeps
-        # its body still, a system of half the size.
+        # screens it), so vertices that far in are held exactly, not solved: on the bench's figures
+        # at 100k vertices the system is a third smaller, on a figure raising one arm a fifth the size.
         deep = referenced & pinned[component] & (stillness > 1.0 - STILL_EXACT)
         for _ in range(STILL_DEPTH):
             deep &= (ring @ ~deep) == 0
@@ -158,9 +160,9 @@ class ArapInterpolator:
             factor = pool.submit(lambda: splu(system.result(), permc_spec="NATURAL", diag_pivot_thresh=0.0,
                                               options={"SymmetricMode": True}) if m else None)
             # only where a solve reaches: the faces of the exactly held parts do not turn
-            moving = Fs[:self._solved_faces]
-            principal, stretch = _face_rotations_and_stretches(W0, W1, moving)
-            rotation = _consistent_branches(principal, moving)
+            solved = Fs[:self._solved_faces]
+            principal, stretch = _face_rotations_and_stretches(W0, W1, solved)
+            rotation = _consistent_branches(principal, solved)
             angle = np.linalg.norm(rotation, axis=1)
             with np.errstate(invalid="ignore", divide="ignore"):
                 self._axis = np.ascontiguousarray(np.where(angle[:, None] > 0, rotation / angle[:, None], 0.0).T)
@@ -217,8 +219,8 @@ class ArapInterpolator:
         adjacency = (adjacency + adjacency.T).tocsr()
         uniform = sp.diags(np.asarray(adjacency.sum(axis=1)).ravel()) - adjacency
         # Still vertices are pinned to their place (the correction to the linear path pulled to
-        # zero there), so the solve cannot bend what the key poses keep still.
-        # SPD, already in a fill-reducing order: factored as a Cholesky factorisation in LU form
+        # zero there), so the solve cannot bend what the key poses keep still. SPD, already in a
+        # fill-reducing order: the caller factors it as a Cholesky factorisation in LU form.
         return (L[:, :m] + (_REGULARISATION * scale * uniform + sp.diags(STILL_PIN * scale * held))[:m, :m]).tocsc()
 
     def _right_hand_sides(self, ts, rhs, which, threads=2):

@@ -25,7 +25,7 @@ def areas_and_volumes(poses, faces):
     """Surface areas and signed enclosed volumes of several poses of one mesh: two (K,) arrays.
 
     Both by libigl per pose (the volume is centroid's surface integral, sum of a . (b x c) / 6):
-    at 200k faces about twice as fast as numpy's gathers and cross products."""
+    0.33 s for 26 poses at 213k faces, against 0.56 s for numpy's gathers and cross products."""
     F = np.asarray(faces, dtype=np.int64)
     area, volume = np.zeros(len(poses)), np.zeros(len(poses))
     if len(F) == 0:
