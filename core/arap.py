@@ -151,12 +151,12 @@ class ArapInterpolator:
         m = self._n_unknown
         self._solved_faces = int(np.searchsorted(Fs.min(axis=1), m)) if len(Fs) else 0
         stillness = stillness[order]
-        held = np.where(pinned[component], stillness, 0.0)
+        pin_weight = np.where(pinned[component], stillness, 0.0)
         # The system is built and factored on the second core while the rotations, and then the
         # right-hand sides at the Chebyshev nodes, are found on this one: scipy's sparse products and
         # SuperLU release the GIL.
         with ThreadPoolExecutor(max_workers=1) as pool:
-            system = pool.submit(self._poisson_system, Fs, edges, held)
+            system = pool.submit(self._poisson_system, Fs, edges, pin_weight)
             factor = pool.submit(lambda: splu(system.result(), permc_spec="NATURAL", diag_pivot_thresh=0.0,
                                               options={"SymmetricMode": True}) if m else None)
             # only where a solve reaches: the faces of the exactly held parts do not turn
@@ -196,10 +196,10 @@ class ArapInterpolator:
             by_angle = np.argsort(self._angle)
             self._turned = self._angle[by_angle][np.searchsorted(np.cumsum(self._area[by_angle]), 0.99 * self._total_area[0])]
 
-    def _poisson_system(self, Fs, edges, held):
+    def _poisson_system(self, Fs, edges, pin_weight):
         """Builds what the right-hand sides need and returns the system on the unknowns.
 
-        ``held``: each vertex's stillness where its part is held, else 0."""
+        ``pin_weight``: each vertex's stillness where its part is held, else 0."""
         W0, W1, m = self._W0, self._W1, self._n_unknown
         n = len(W0)
         # Area-weighted Poisson system: L = G^T M G is the cotangent Laplacian; its unknowns' rows
@@ -221,7 +221,7 @@ class ArapInterpolator:
         # Still vertices are pinned to their place (the correction to the linear path pulled to
         # zero there), so the solve cannot bend what the key poses keep still. SPD, already in a
         # fill-reducing order: the caller factors it as a Cholesky factorisation in LU form.
-        return (L[:, :m] + (_REGULARISATION * scale * uniform + sp.diags(STILL_PIN * scale * held))[:m, :m]).tocsc()
+        return (L[:, :m] + (_REGULARISATION * scale * uniform + sp.diags(STILL_PIN * scale * pin_weight))[:m, :m]).tocsc()
 
     def _right_hand_sides(self, ts, rhs, which, threads=2):
         """Fills columns 3 i to 3 i + 2 of ``rhs`` (unknowns, 3 len(ts)), for each i in ``which``, with
@@ -313,7 +313,7 @@ class ArapInterpolator:
         """
         m, n = self._n_unknown, len(self._W0)
         # the moves reach only the faces that touch an unknown; the rest keep their area
-        F, held = self._Fs[:self._solved_faces], self._Fs[self._solved_faces:]
+        F, held_faces = self._Fs[:self._solved_faces], self._Fs[self._solved_faces:]
         inside = np.flatnonzero((ts > 0.0) & (ts < 1.0))
         if len(inside) == 0:
             return
@@ -327,7 +327,7 @@ class ArapInterpolator:
             poses.append(X)
             areas[k], gradient = _area_and_gradient(X, F)
             gradients[:, 3 * k:3 * k + 3] = gradient[:m]
-            held_area = 0.5 * igl.doublearea(X, held).sum() if len(held) else 0.0
+            held_area = 0.5 * igl.doublearea(X, held_faces).sum() if len(held_faces) else 0.0
             shortfalls[k] = (1.0 - t) * self._total_area[0] + t * self._total_area[1] - areas[k] - held_area
         fields = self._solve(gradients)
         reach = (gradients * fields).reshape(m, len(samples), 3).sum(axis=(0, 2))  # area gained per unit move
