@@ -26,6 +26,7 @@ import os
 import tempfile
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -251,9 +252,14 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
     elif options.stereo:
         steps.begin("stereo", "Matching the photos (plane sweep)")
         depths = []
-        for i in range(len(cams)):
-            steps.report(i / len(cams), f"Depth map {i + 1} of {len(cams)}")
-            depths.append(plane_sweep_depth(i, cams, images, masks, grid, hull, options, scale))
+        pool = ThreadPoolExecutor(2)  # numpy lets go of the interpreter in the sweep: two maps at once
+        try:
+            for depth in pool.map(lambda i: plane_sweep_depth(i, cams, images, masks, grid, hull, options, scale),
+                                  range(len(cams))):
+                depths.append(depth)
+                steps.report(len(depths) / len(cams), f"Depth map {len(depths)} of {len(cams)}")
+        finally:  # cancelled: the maps not begun are dropped, not waited for
+            pool.shutdown(cancel_futures=True)
         # COLMAP's maps are checked for geometric consistency by PatchMatch itself; the sweep's here
         depths = consistent_depths(cams, depths, scale, 1.5 * grid.spacing, options.min_agreeing,
                                    options.neighbours)
@@ -1391,14 +1397,16 @@ def _hull_entry(C, rays, grid, hull, steps=160):
     scale = np.linalg.norm(rays, axis=1)
     near, far = distances.min() / scale, distances.max() / scale
     entry = np.full(len(rays), np.inf)
+    marching = np.arange(len(rays))  # the rays that have not entered yet: only they are sampled on
     previous = None
     for i in range(steps + 1):
-        z = near + (far - near) * i / steps
-        value = grid.sample(hull, C + rays * z[:, None])
+        z = near[marching] + (far[marching] - near[marching]) * i / steps
+        value = grid.sample(hull, C + rays[marching] * z[:, None])
         if previous is not None:
-            first = ~np.isfinite(entry) & (value < 0) & (previous[1] >= 0)
+            first = (value < 0) & (previous[1] >= 0)
             f = previous[1][first] / (previous[1][first] - value[first])
-            entry[first] = previous[0][first] + f * (z[first] - previous[0][first])
+            entry[marching[first]] = previous[0][first] + f * (z[first] - previous[0][first])
+            marching, z, value = marching[~first], z[~first], value[~first]
         previous = (z, value)
     return entry
 
