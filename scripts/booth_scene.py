@@ -35,19 +35,21 @@ def booth_cameras(V, width, height, rings=((15.0, 18), (40.0, 18))):
 
 
 def booth_photos(V, F, colours, width=640, height=480, rings=((15.0, 18), (40.0, 18)), backdrop="white",
-                 samples=16, drift=0.1, seed=0, prefilter="ACCURATE", mat=False):
+                 samples=16, drift=0.1, seed=0, prefilter="ACCURATE", mat=False, masks=True):
     """Renders (or takes from the cache) the booth photos of ``(V, F)`` painted with linear RGB
     ``colours``; ``drift``: the spread of the exposure (stops) and of the white balance.
     ``prefilter``: the denoiser's for its albedo and normal passes; 'FAST' takes them as they are,
     which on matte clay they nearly are, in a third of the time. ``mat``: the turntable disc
-    carries the printed turntable mat (``core.mat``) instead of plain grey."""
+    carries the printed turntable mat (``core.mat``) instead of plain grey. ``masks``: also the
+    exact silhouettes (``exact_masks``), which take about half as long again as the photos."""
     cameras = booth_cameras(V, width, height, rings)
-    key = [SCENE_VERSION, width, height, rings, backdrop, samples, drift, seed, prefilter] + (["mat"] if mat else [])
+    key = ([SCENE_VERSION, width, height, rings, backdrop, samples, drift, seed, prefilter] + (["mat"] if mat else [])
+           + ([] if masks else ["no masks"]))
     folder = cache_folder("", key, V, F, colours, cameras)
     paths = [str(folder / f"photo{i:03d}.png") for i in range(len(cameras))]
     fill_cache(folder, lambda: _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, drift, seed,
-                                       prefilter, mat))
-    return [dict(c, path=p, mask_path=p.replace("photo", "mask")) for c, p in zip(cameras, paths)]
+                                       prefilter, mat, masks))
+    return [dict(c, path=p, mask_path=p.replace("photo", "mask") if masks else None) for c, p in zip(cameras, paths)]
 
 
 def exact_masks(cameras):
@@ -113,7 +115,8 @@ def _mat_material():
     return material
 
 
-def _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, drift, seed, prefilter, mat=False):
+def _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, drift, seed, prefilter, mat=False,
+            masks=True):
     """Renders the booth photos (and their exact masks) to ``paths``; returns them."""
     folder.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)
@@ -181,7 +184,8 @@ def _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, dri
             scene.render.filepath = paths[index]
             bpy.ops.render.render(write_still=True, scene=scene.name)
             index += 1
-    _render_masks(scene, camera, disc, figure, [p.replace("photo", "mask") for p in paths], cameras, rings)
+    if masks:
+        _render_masks(scene, camera, disc, figure, [p.replace("photo", "mask") for p in paths], cameras, rings)
     for obj in (*turning, camera, *(light for light, _, _ in lights)):
         bpy.data.objects.remove(obj)
     bpy.data.scenes.remove(scene)

@@ -213,11 +213,12 @@ def main():
         cameras = []
         for name, V in zip(names, poses):
             # the denoiser's fast prefilter: a third of the time on matte clay (most of a photo's time was denoising)
-            shot = booth_photos(V, F_true, colours, width, height, rings, samples=settings["samples"], prefilter='FAST')
+            shot = booth_photos(V, F_true, colours, width, height, rings, samples=settings["samples"], prefilter='FAST',
+                                masks=False)
             folder = out / "photos" / name.replace(" ", "_")
             shutil.rmtree(folder, ignore_errors=True)
             folder.mkdir(parents=True)
-            for camera in shot:  # only the photos: the booth's cache also keeps the exact masks
+            for camera in shot:
                 shutil.copy2(camera["path"], folder / os.path.basename(camera["path"]))
             cameras.append([dict(c, path=str(folder / os.path.basename(c["path"]))) for c in shot])
         frames, clean = film_frames(out / "frames", poses, F_true, colours, width, height, settings["samples"])
