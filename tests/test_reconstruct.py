@@ -212,6 +212,33 @@ def test_cancel_stops_inside_pycolmaps_feature_extraction(tmp_path):
     assert stopped - moments["extracting"] < 0.6 * extraction
 
 
+@pytest.mark.one_line
+def test_cancel_during_the_stereo_drops_the_depth_maps_not_begun(monkeypatch):
+    """Pure numpy and pycolmap (no Blender): run on the Blender 5.2 line only."""
+    import time
+
+    import core.reconstruct as reconstruction
+
+    cameras = middlebury_ring("dinoSparseRing", "dinoSR_par.txt")[::2]  # 8 photos
+    swept = []
+    sweep = reconstruction.plane_sweep_depth
+
+    def counted(index, *args):  # the real sweep, counted, each taking 2 s at least (1.3 s at most here)
+        swept.append(index)
+        began = time.perf_counter()
+        depth = sweep(index, *args)
+        time.sleep(max(0.0, 2.0 - (time.perf_counter() - began)))
+        return depth
+
+    monkeypatch.setattr(reconstruction, "plane_sweep_depth", counted)
+    with pytest.raises(EStopError, match="cancelled"):
+        reconstruct([c["path"] for c in cameras], cameras, ReconstructionOptions(mode="CALIBRATED"),
+                    lambda fraction, message: not message.startswith("Depth map 1 of"))
+    # two maps are made at once, and each thread that finishes one begins the next before the cancel
+    # is seen: the first two maps and the two after them, of 8
+    assert 1 <= len(swept) <= 4 < len(cameras)
+
+
 def test_the_calibration_check_tells_too_little_texture_from_a_calibration_that_does_not_fit(tmp_path):
     import pycolmap
 
