@@ -117,7 +117,7 @@ def _mat_material():
 
 def _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, drift, seed, prefilter, mat=False,
             masks=True):
-    """Renders the booth photos (and their exact masks) to ``paths``; returns them."""
+    """Renders the booth photos (and, with ``masks``, their exact masks) to ``paths``; returns them."""
     folder.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)
     scene = bpy.data.scenes.new("EStop booth")
