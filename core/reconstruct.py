@@ -170,8 +170,10 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
             warnings.append(check.verdict)
     else:
         if options.mode == "TURNTABLE" and not known_masks:  # the backdrop stands still while the figure turns: ignore it
-            for p in paths:
-                known_masks[p], doubts[p] = silhouette(read_photo(p), options.silhouette_threshold, doubtful=True)
+            separated = _two_at_once(lambda p: silhouette(read_photo(p), options.silhouette_threshold, doubtful=True),
+                                     paths)
+            for p, (mask, doubt) in zip(paths, separated):
+                known_masks[p], doubts[p] = mask, doubt
         cams, reprojection = solve_cameras(paths, photos, options, steps,
                                            [known_masks[p] for p in paths] if known_masks else None)
         if options.mode == "TURNTABLE" and len(cams) < 0.7 * len(paths):
@@ -206,10 +208,11 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
             "(paint marks or stickers on the base), or use Turntable mode, or give a calibration.")
 
     steps.begin("silhouettes", "Separating the figure from the backdrop")
-    images = [read_photo(c["path"]) for c in cams]
-    for c, image in zip(cams, images):
-        if c["path"] not in known_masks:
-            known_masks[c["path"]], doubts[c["path"]] = silhouette(image, options.silhouette_threshold, doubtful=True)
+    images = _two_at_once(lambda c: read_photo(c["path"]), cams)
+    unknown = [(c["path"], image) for c, image in zip(cams, images) if c["path"] not in known_masks]
+    separated = _two_at_once(lambda item: silhouette(item[1], options.silhouette_threshold, doubtful=True), unknown)
+    for (path, _), (mask, doubt) in zip(unknown, separated):
+        known_masks[path], doubts[path] = mask, doubt
     masks = [known_masks[c["path"]] for c in cams]
     doubts = [doubts.get(c["path"], np.zeros_like(m)) for c, m in zip(cams, masks)]
     if min(m.mean() for m in masks) < 1e-4:
@@ -236,7 +239,8 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
                     masks = [_main_parts(m & ~f) for m, f in zip(masks, flat)]
                     loose = [(m | d) & ~f for m, d, f in zip(masks, doubts, flat)]
                 else:  # separated again: the backdrop between two legs was a hole only while the mat closed it
-                    separated = [silhouette(image, options.silhouette_threshold, True, f) for image, f in zip(images, flat)]
+                    separated = _two_at_once(lambda pair: silhouette(pair[0], options.silhouette_threshold, True, pair[1]),
+                                             zip(images, flat))
                     masks = settle_silhouette_holes(cams, [m for m, _ in separated])
                     loose = [m | d for m, (_, d) in zip(masks, separated)]
                 grid = figure_grid(cams, masks, options.hull_resolution, options.hull_dissent, loose)
@@ -530,6 +534,13 @@ def _disk(radius):
 def _dilate(mask, radius):
     from scipy.ndimage import binary_dilation
     return binary_dilation(mask, structure=_disk(radius))
+
+
+def _two_at_once(function, items):
+    """``[function(item) for item in items]`` on two threads: numpy, scipy.ndimage and the PNG
+    decoder let go of the interpreter (a photo's silhouette takes 0.26 s alone, 0.17 s two at a time)."""
+    with ThreadPoolExecutor(2) as pool:
+        return list(pool.map(function, items))
 
 
 def _window_mean(values, where, window):
