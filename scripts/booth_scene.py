@@ -35,20 +35,22 @@ def booth_cameras(V, width, height, rings=((15.0, 18), (40.0, 18))):
 
 
 def booth_photos(V, F, colours, width=640, height=480, rings=((15.0, 18), (40.0, 18)), backdrop="white",
-                 samples=16, drift=0.1, seed=0, prefilter="ACCURATE", mat=False, masks=True):
+                 samples=16, drift=0.1, seed=0, prefilter="ACCURATE", mat=False, masks=True, denoise="HIGH"):
     """Renders (or takes from the cache) the booth photos of ``(V, F)`` painted with linear RGB
     ``colours``; ``drift``: the spread of the exposure (stops) and of the white balance.
     ``prefilter``: the denoiser's for its albedo and normal passes; 'FAST' takes them as they are,
     which on matte clay they nearly are, in a third of the time. ``mat``: the turntable disc
     carries the printed turntable mat (``core.mat``) instead of plain grey. ``masks``: also the
-    exact silhouettes (``exact_masks``), which take about half as long again as the photos."""
+    exact silhouettes (``exact_masks``), which take about half as long again as the photos.
+    ``denoise``: 'HIGH', the denoiser at its best, guided by the albedo and normal passes; 'FAST',
+    its fast quality from the colour alone, which takes 0.8 s less of a 640x480 photo's 2.8 s."""
     cameras = booth_cameras(V, width, height, rings)
     key = ([SCENE_VERSION, width, height, rings, backdrop, samples, drift, seed, prefilter] + (["mat"] if mat else [])
-           + ([] if masks else ["no masks"]))
+           + ([] if masks else ["no masks"]) + ([] if denoise == "HIGH" else [f"denoise {denoise}"]))
     folder = cache_folder("", key, V, F, colours, cameras)
     paths = [str(folder / f"photo{i:03d}.png") for i in range(len(cameras))]
     fill_cache(folder, lambda: _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, drift, seed,
-                                       prefilter, mat, masks))
+                                       prefilter, mat, masks, denoise))
     return [dict(c, path=p, mask_path=p.replace("photo", "mask") if masks else None) for c, p in zip(cameras, paths)]
 
 
@@ -116,7 +118,7 @@ def _mat_material():
 
 
 def _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, drift, seed, prefilter, mat=False,
-            masks=True):
+            masks=True, denoise="HIGH"):
     """Renders the booth photos (and, with ``masks``, their exact masks) to ``paths``; returns them."""
     folder.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)
@@ -141,6 +143,8 @@ def _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, dri
     scene.cycles.samples = samples
     scene.cycles.use_denoising = True
     scene.cycles.denoising_prefilter = prefilter
+    if denoise == "FAST":
+        scene.cycles.denoising_quality, scene.cycles.denoising_input_passes = 'FAST', 'RGB'
     scene.cycles.max_bounces = 3
     scene.render.use_persistent_data = True  # the scene's BVH is built once for all the photos
     scene.view_settings.view_transform = 'Standard'
