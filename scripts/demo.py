@@ -87,6 +87,7 @@ def film_frames(folder, poses, F, colours, width, height, samples):
     scene.render.engine, scene.cycles.device = 'CYCLES', 'CPU'
     scene.cycles.samples, scene.cycles.use_denoising, scene.cycles.max_bounces = samples, True, 3
     scene.cycles.denoising_prefilter = 'FAST'  # as the booth photos
+    scene.cycles.denoising_quality, scene.cycles.denoising_input_passes = 'FAST', 'RGB'
     scene.view_settings.view_transform = 'Standard'
     scene.render.image_settings.file_format = 'PNG'
     scene.world = bpy.data.worlds.new("Set")
@@ -212,9 +213,10 @@ def main():
     def photograph():
         cameras = []
         for name, V in zip(names, poses):
-            # the denoiser's fast prefilter: a third of the time on matte clay (most of a photo's time was denoising)
+            # the denoiser's fast prefilter and quality: most of a photo's time was denoising, and the
+            # scans' Chamfer moved by 1 % of itself (0.180/0.175/0.168 % against 0.182/0.176/0.169 %)
             shot = booth_photos(V, F_true, colours, width, height, rings, samples=settings["samples"], prefilter='FAST',
-                                masks=False)
+                                masks=False, denoise='FAST')
             folder = out / "photos" / name.replace(" ", "_")
             shutil.rmtree(folder, ignore_errors=True)
             folder.mkdir(parents=True)
@@ -334,6 +336,7 @@ def main():
         scene.render.engine, scene.cycles.device = 'CYCLES', 'CPU'
         scene.cycles.samples, scene.cycles.use_denoising = settings["samples"], True
         scene.cycles.denoising_prefilter = 'FAST'
+        scene.render.use_persistent_data = True  # the set's BVH and the plate kept from drawing to drawing
         scene.render.image_settings.file_format = 'PNG'
         shot = out / "shot"
         shutil.rmtree(shot, ignore_errors=True)
