@@ -168,10 +168,13 @@ def turntable_cameras(masks, photos_per_turn, focal_px=None, progress=None):
     def first_ring(elevation, focal, direction):
         return ring_of_cameras(per_turn, elevation, 1.0, 0.0, 0.0, direction, focal, width, height)
 
-    trials = [(score(first_ring(e, f, s), first), e, f, s)
-              for s in (1, -1) for f in focals for e in range(0, 81, 8)]
+    # a coarser hull ranks the grid of trials in a fifth of the time; the fit's own picks among the best
+    coarse = _Coherence(masks, voxels=20, samples=36)
+    trials = sorted(((coarse(first_ring(e, f, s), first), e, f, s)
+                     for s in (1, -1) for f in focals for e in range(0, 81, 8)), reverse=True)
+    check(0.25)
+    _, e0, f0, direction = max((score(first_ring(e, f, s), first), e, f, s) for _, e, f, s in trials[:8])
     check(0.3)
-    _, e0, f0, direction = max(trials)
 
     # outside what a booth can be the silhouettes may still agree, vacuously: a lens of a few pixels'
     # focal length sees everything from everywhere (photos in the wrong order fitted one that way)
