@@ -213,8 +213,8 @@ def main():
     def photograph():
         cameras = []
         for name, V in zip(names, poses):
-            # the denoiser's fast prefilter and quality: most of a photo's time was denoising, and the
-            # scans' Chamfer moved by 1 % of itself (0.180/0.175/0.168 % against 0.182/0.176/0.169 %)
+            # the denoiser's fast prefilter and quality: most of a photo's time was denoising, and the scans'
+            # Chamfer moved by 1 % of itself (0.182/0.176/0.169 %, against 0.180/0.175/0.168 % at its best)
             shot = booth_photos(V, F_true, colours, width, height, rings, samples=settings["samples"], prefilter='FAST',
                                 masks=False, denoise='FAST')
             folder = out / "photos" / name.replace(" ", "_")
