@@ -170,8 +170,8 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
             warnings.append(check.verdict)
     else:
         if options.mode == "TURNTABLE" and not known_masks:  # the backdrop stands still while the figure turns: ignore it
-            separated = _two_at_once(lambda p: silhouette(read_photo(p), options.silhouette_threshold, doubtful=True),
-                                     paths)
+            separated = list(_two_at_once(lambda p: silhouette(read_photo(p), options.silhouette_threshold,
+                                                               doubtful=True), paths))
             for p, (mask, doubt) in zip(paths, separated):
                 known_masks[p], doubts[p] = mask, doubt
         cams, reprojection = solve_cameras(paths, photos, options, steps,
@@ -208,9 +208,10 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
             "(paint marks or stickers on the base), or use Turntable mode, or give a calibration.")
 
     steps.begin("silhouettes", "Separating the figure from the backdrop")
-    images = _two_at_once(lambda c: read_photo(c["path"]), cams)
+    images = list(_two_at_once(lambda c: read_photo(c["path"]), cams))
     unknown = [(c["path"], image) for c, image in zip(cams, images) if c["path"] not in known_masks]
-    separated = _two_at_once(lambda item: silhouette(item[1], options.silhouette_threshold, doubtful=True), unknown)
+    separated = list(_two_at_once(lambda item: silhouette(item[1], options.silhouette_threshold, doubtful=True),
+                                  unknown))
     for (path, _), (mask, doubt) in zip(unknown, separated):
         known_masks[path], doubts[path] = mask, doubt
     masks = [known_masks[c["path"]] for c in cams]
@@ -239,8 +240,8 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
                     masks = [_main_parts(m & ~f) for m, f in zip(masks, flat)]
                     loose = [(m | d) & ~f for m, d, f in zip(masks, doubts, flat)]
                 else:  # separated again: the backdrop between two legs was a hole only while the mat closed it
-                    separated = _two_at_once(lambda pair: silhouette(pair[0], options.silhouette_threshold, True, pair[1]),
-                                             zip(images, flat))
+                    separated = list(_two_at_once(lambda pair: silhouette(pair[0], options.silhouette_threshold, True,
+                                                                          pair[1]), zip(images, flat)))
                     masks = settle_silhouette_holes(cams, [m for m, _ in separated])
                     loose = [m | d for m, (_, d) in zip(masks, separated)]
                 grid = figure_grid(cams, masks, options.hull_resolution, options.hull_dissent, loose)
@@ -256,14 +257,10 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
     elif options.stereo:
         steps.begin("stereo", "Matching the photos (plane sweep)")
         depths = []
-        pool = ThreadPoolExecutor(2)  # numpy lets go of the interpreter in the sweep: two maps at once
-        try:
-            for depth in pool.map(lambda i: plane_sweep_depth(i, cams, images, masks, grid, hull, options, scale),
+        for depth in _two_at_once(lambda i: plane_sweep_depth(i, cams, images, masks, grid, hull, options, scale),
                                   range(len(cams))):
-                depths.append(depth)
-                steps.report(len(depths) / len(cams), f"Depth map {len(depths)} of {len(cams)}")
-        finally:  # cancelled: the maps not begun are dropped, not waited for
-            pool.shutdown(cancel_futures=True)
+            depths.append(depth)
+            steps.report(len(depths) / len(cams), f"Depth map {len(depths)} of {len(cams)}")
         # COLMAP's maps are checked for geometric consistency by PatchMatch itself; the sweep's here
         depths = consistent_depths(cams, depths, scale, 1.5 * grid.spacing, options.min_agreeing,
                                    options.neighbours)
@@ -537,10 +534,15 @@ def _dilate(mask, radius):
 
 
 def _two_at_once(function, items):
-    """``[function(item) for item in items]`` on two threads: numpy, scipy.ndimage and the PNG
-    decoder let go of the interpreter (a photo's silhouette takes 0.26 s alone, 0.17 s two at a time)."""
-    with ThreadPoolExecutor(2) as pool:
-        return list(pool.map(function, items))
+    """``function(item)`` for each of ``items``, in order, two at a time on two threads: numpy,
+    scipy.ndimage and the PNG decoder let go of the interpreter (a photo's silhouette takes 0.26 s
+    alone, 0.17 s two at a time). When the caller stops early (a cancel), the items not begun are
+    dropped, not waited for."""
+    pool = ThreadPoolExecutor(2)
+    try:
+        yield from pool.map(function, items)
+    finally:
+        pool.shutdown(cancel_futures=True)
 
 
 def _window_mean(values, where, window):
