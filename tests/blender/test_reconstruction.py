@@ -102,13 +102,14 @@ def test_a_baked_texture_keeps_the_paint_that_vertex_colours_blur(clay_photos):
 
 @pytest.fixture(scope="module")
 def booth_biped():
-    """A figure of one clay colour on a turntable in a white booth (Cycles, 16 photos at 480x360),
-    and its hull from the true cameras: (V, F, cameras, hull)."""
+    """A figure of one clay colour on a turntable in a white booth (Cycles, 16 photos at 480x360,
+    the denoiser's fast quality: a quarter of the time), and its hull from the true cameras:
+    (V, F, cameras, hull)."""
     from booth_scene import booth_photos
     from core.procedural import clay_figure
 
     V, F, colours = clay_figure("biped", "plain", seed=0)
-    cameras = booth_photos(V, F, colours, 480, 360, rings=((15.0, 8), (40.0, 8)), samples=12)
+    cameras = booth_photos(V, F, colours, 480, 360, rings=((15.0, 8), (40.0, 8)), samples=12, masks=False, denoise="FAST")
     hull = reconstruct([c["path"] for c in cameras], cameras, ReconstructionOptions(mode="CALIBRATED", stereo=False))
     return V, F, cameras, hull
 
@@ -143,14 +144,15 @@ def test_free_capture_of_plain_clay_on_the_printed_mat_takes_the_mat_away(booth_
 
     _, _, _, given = booth_biped
     V, F, colours = clay_figure("biped", "plain", seed=0)
-    on_mat = booth_photos(V, F, colours, 480, 360, rings=((15.0, 8), (40.0, 8)), samples=12, mat=True)
+    on_mat = booth_photos(V, F, colours, 480, 360, rings=((15.0, 8), (40.0, 8)), samples=12, mat=True, masks=False,
+                          denoise="FAST")
     result = reconstruct([c["path"] for c in on_mat], None, ReconstructionOptions(mode="FREE", stereo=False))
     calibrated, _, _ = score_figure(given.vertices, given.faces, V, F)
     free, f_score, junk = score_figure(into_truth_frame(result, on_mat, V, F), result.faces, V, F)
     print(f"free on the mat: {result.registered} of {result.total} cameras, hull {free:.3f} % F {f_score:.3f} "
           f"junk {junk:.2f} %, against {calibrated:.3f} % calibrated on the plain disc")
     assert result.registered == result.total
-    # measured: 0.310 % against 0.299 %, junk 0.14 %
+    # measured: 0.280 % against 0.280 %, junk 0.15 %
     assert free <= 1.15 * calibrated and junk <= 2.0
 
 
