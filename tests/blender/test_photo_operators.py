@@ -120,10 +120,14 @@ def test_photos_to_a_clean_coloured_key_pose(clay_photos, tmp_path):
     srgb = np.where(attribute <= 0.0031308, 12.92 * attribute, 1.055 * np.maximum(attribute, 0) ** (1 / 2.4) - 0.055)
     assert np.abs(corner_colours - srgb.reshape(-1, 4)[corners, :3]).mean() < 0.05
 
-    # a rerun replaces the mesh of the key pose, it does not add another object
+    # a rerun replaces the mesh of the key pose, it does not add another object (here from a third of
+    # the photos: the rerun's path in a third of the time)
+    for camera in cameras[4:]:
+        (tmp_path / pathlib.Path(camera["path"]).name).unlink()
     objects = len(bpy.data.objects)
-    bpy.ops.estopmotion.reconstruct(key_pose="Jump")
+    assert bpy.ops.estopmotion.reconstruct(key_pose="Jump") == {'FINISHED'}
     assert len(bpy.data.objects) == objects and state.key_poses["Jump"].object == obj
+    assert "4/4 photos with cameras" in state.last_reconstruction
 
 
 def test_import_a_scan_from_another_tool_and_clean_it(tmp_path):
