@@ -628,7 +628,14 @@ def silhouette(image, threshold=0.12, doubtful=False, ground=None):
     # is the backdrop itself (the dim pixels beside the outline are the figure's shadowed edges).
     dark_backdrop = backdrop.sum() <= 0.3
     enclosed = ndimage.binary_fill_holes(mask) & ~mask
-    inside, outside = mask & ~edge, ~mask & ~edge & ~enclosed
+    # Only the outline's pixels are decided, from windows of 7 about them: the work stays in the box
+    # round the outline, 3 pixels wider (the same values, in a third of the time on a turntable photo)
+    rows, cols = np.nonzero(edge)
+    box = np.s_[:, :]
+    if len(rows):
+        box = np.s_[max(rows.min() - 3, 0):rows.max() + 4, max(cols.min() - 3, 0):cols.max() + 4]
+    rgb_, mask_, edge_, enclosed_, distance_ = rgb[box], mask[box], edge[box], enclosed[box], distance[box]
+    inside, outside = mask_ & ~edge_, ~mask_ & ~edge_ & ~enclosed_
 
     def half_covered(values, backdrop_value):
         figure, _ = _window_mean(values, inside, 7)
@@ -637,15 +644,15 @@ def silhouette(image, threshold=0.12, doubtful=False, ground=None):
         across = figure - behind
         return ((values - behind) * across).sum(axis=2) > 0.5 * np.maximum((across * across).sum(axis=2), 1e-9)
 
-    covered = half_covered(rgb, backdrop) | half_covered(srgb_to_linear(rgb, np.float32),
-                                                         srgb_to_linear(backdrop, np.float32))
+    covered = half_covered(rgb_, backdrop) | half_covered(srgb_to_linear(rgb_, np.float32),
+                                                          srgb_to_linear(backdrop, np.float32))
     # Beside a hole what is behind is unknown (the backdrop seen through, or a patch of pale paint,
     # whose rim on the outline a cut at half the way to the backdrop would open into a bay that is
     # then never filled): there a pixel is cut at half the distance of the figure pixels around it.
-    around, _ = _window_mean(distance, inside, 7)
-    by_hole = ndimage.binary_dilation(enclosed, _disk(2))
-    figure_pixel = np.where(by_hole, distance > 0.5 * around, covered) & (distance > threshold / 3.0)
-    mask[edge] = figure_pixel[edge]
+    around, _ = _window_mean(distance_, inside, 7)
+    by_hole = ndimage.binary_dilation(enclosed_, _disk(2))
+    figure_pixel = np.where(by_hole, distance_ > 0.5 * around, covered) & (distance_ > threshold / 3.0)
+    mask_[edge_] = figure_pixel[edge_]  # (mask_ is a view of mask)
     if taken.any():
         mask = _outline_against_ground(rgb, mask & ~taken, taken)
     mask = ndimage.binary_opening(mask, structure=_disk(1))
