@@ -27,19 +27,10 @@ $(VENV45)/.installed: requirements/bpy45.txt
 extension: $(VENV52)/.installed
 	$(VENV52)/bin/python scripts/build_extension.py
 
-# The whole suite against Blender 5.2 (Python 3.13) and Blender 4.5 (Python 3.11), side by side:
-# much of each run is one core's work, so on two cores both take little longer than the 5.2 one.
-# 4.5's output is kept in .cache/test-blender4.5.log and shown after 5.2's.
-LOG45 := .cache/test-blender4.5.log
+# The whole suite against Blender 5.2 (Python 3.13) and Blender 4.5 (Python 3.11).
 test: setup extension
-	@mkdir -p .cache; \
-	$(VENV45)/bin/python -m pytest -q -p no:cacheprovider --durations=15 $(PYTEST_ARGS) tests > $(LOG45) 2>&1 & \
-	line45=$$!; \
-	echo "Blender 5.2 (Python 3.13), with Blender 4.5 beside it:"; \
-	$(VENV52)/bin/python -m pytest -q -p no:cacheprovider --durations=15 $(PYTEST_ARGS) tests; status52=$$?; \
-	wait $$line45; status45=$$?; \
-	echo "Blender 4.5 (Python 3.11):"; cat $(LOG45); \
-	test $$status52 -eq 0 && test $$status45 -eq 0
+	$(VENV52)/bin/python -m pytest -q --durations=15 $(PYTEST_ARGS) tests
+	$(VENV45)/bin/python -m pytest -q --durations=15 $(PYTEST_ARGS) tests
 
 # The whole job, headless, on the built-in character: booth photos of three key poses to a
 # composited shot (out/demo.blend, out/shot/####.png, out/demo.png, out/summary.json).

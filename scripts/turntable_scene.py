@@ -16,11 +16,6 @@ import bpy
 import numpy as np
 from mathutils import Matrix
 
-try:
-    import fcntl
-except ImportError:  # (Windows: no lock, one test run at a time)
-    fcntl = None
-
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 from core.turntable import ring_of_cameras  # noqa: E402
 
@@ -92,15 +87,10 @@ def cache_folder(prefix, settings, V, F, colours, cameras):
 
 def fill_cache(cache, render):
     """Calls ``render()`` (it writes the photos into the folder ``cache`` and returns their paths)
-    unless an earlier run filled it: a folder counts only once its ``done`` file lists them. The two
-    Blender lines' test runs go side by side: one renders a scene while the other waits for it."""
-    cache.mkdir(parents=True, exist_ok=True)
-    with open(cache.parent / f"{cache.name}.lock", "w") as lock:
-        if fcntl is not None:
-            fcntl.flock(lock, fcntl.LOCK_EX)
-        if not (cache / "done").exists():
-            paths = render()
-            (cache / "done").write_text("\n".join(os.path.basename(p) for p in paths))
+    unless an earlier run filled it: a folder counts only once its ``done`` file lists them."""
+    if not (cache / "done").exists():
+        paths = render()
+        (cache / "done").write_text("\n".join(os.path.basename(p) for p in paths))
 
 
 def cached_turntable(folder, V, F, colours, cameras):
