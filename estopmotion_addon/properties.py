@@ -125,6 +125,9 @@ class EStopSceneState(bpy.types.PropertyGroup):
                                        description="Face count of cleaned meshes")
     stereo: bpy.props.BoolProperty(name="Stereo", default=True,
                                    description="Match the photos to recover hollows; off: the visual hull alone")
+    hull_resolution: bpy.props.IntProperty(
+        name="Detail", default=160, min=32, soft_max=320,
+        description="Voxels along the figure's longest side: more keeps thinner parts, and takes longer")
     remove_ground: bpy.props.BoolProperty(
         name="Cut the Ground", default=True,
         description="Cut the figure off the turntable or table it stands on, with its contact shadows")

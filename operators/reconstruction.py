@@ -142,7 +142,7 @@ class ESTOPMOTION_OT_reconstruct(JobOperator, bpy.types.Operator):
             cameras, paths = booth_cameras(state, pose, paths)
         options = ReconstructionOptions(mode=pose.capture_mode, photos_per_turn=pose.photos_per_turn,
                                         silhouette_threshold=state.silhouette_threshold, stereo=state.stereo,
-                                        remove_ground=state.remove_ground,
+                                        remove_ground=state.remove_ground, hull_resolution=state.hull_resolution,
                                         colmap_binary=colmap_binary(context))
         pose_name = pose.name
 

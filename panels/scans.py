@@ -36,6 +36,7 @@ class ESTOPMOTION_PT_scans(EStopPanel, bpy.types.Panel):
         row.prop(state, "silhouette_threshold", text="Silhouette")
         row.operator("estopmotion.preview_silhouette", text="", icon='HIDE_OFF')
         layout.prop(state, "remove_ground")
+        layout.prop(state, "hull_resolution")
         layout.prop(state, "stereo", text="Stereo (recovers hollows)")
         if state.stereo:
             layout.label(text="Stereo by " + ("COLMAP (CUDA)" if colmap_binary(context) else "CPU plane sweep"

@@ -35,15 +35,15 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from dev_extension import ROOT, load_from_source  # noqa: E402
 
 POSES = ({}, {"arm": 100.0}, {"arm": 55.0, "head": 35.0})  # rest; the arm up; waving lower, the head turned
-FULL = dict(width=640, height=480, per_ring=12, samples=4, stereo=True, steps=3, faces=8000)
-QUICK = dict(width=320, height=240, per_ring=6, samples=4, stereo=False, steps=2, faces=3000)
+FULL = dict(width=640, height=480, per_ring=12, samples=4, stereo=True, voxels=160, steps=3, faces=8000)
+QUICK = dict(width=320, height=240, per_ring=6, samples=4, stereo=False, voxels=96, steps=2, faces=3000)
 
 
 def arguments():
     argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--output", default=str(ROOT / "out"), help="folder for demo.blend, shot/ and demo.png")
-    parser.add_argument("--quick", action="store_true", help="fewer, smaller photos and no stereo (for the tests)")
+    parser.add_argument("--quick", action="store_true", help="fewer, smaller photos, a coarser hull and no stereo (for the tests)")
     return parser.parse_args(argv)
 
 
@@ -231,7 +231,7 @@ def main():
     state = scene.estopmotion
     true_cameras, frames, clean_plate = photograph_step(steps, photograph, len(poses), per_ring, width, height)
 
-    state.stereo = settings["stereo"]
+    state.stereo, state.hull_resolution = settings["stereo"], settings["voxels"]
     scans, similarities = [], []
     for name, cameras, V_true in zip(names, true_cameras, poses):
         def reconstruct_pose(name=name, cameras=cameras, V_true=V_true):

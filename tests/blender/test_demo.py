@@ -17,7 +17,7 @@ def test_the_quick_demo_makes_a_composited_shot_from_booth_photos(tmp_path):
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert len(summary["seconds"]) == 8  # every step reported its figures and its time
-    for pose in "ABC":  # measured 0.50 % Chamfer, F 0.52-0.54 (320x240, hull only)
+    for pose in "ABC":  # measured 0.38-0.42 % Chamfer, F 0.62-0.66 (320x240, hull only, Detail 96)
         scan = next(v for k, v in summary.items() if k.startswith(f"2. reconstruct Pose {pose}"))
         assert scan["chamfer_pct"] < 1.0 and scan["f_score"] > 0.35, scan
     shot = next(v for k, v in summary.items() if k.startswith("3b."))

@@ -81,6 +81,7 @@ def test_photos_to_a_clean_coloured_key_pose(clay_photos, tmp_path):
     assert bpy.ops.estopmotion.reconstruct() == {'FINISHED'}
     obj = state.key_poses["Jump"].object
     assert obj is not None and obj.name in bpy.context.scene.objects
+    scan_faces = len(obj.data.polygons)
     assert obj.data.color_attributes.get("EStop photo colours") is not None
     assert obj.data.materials[0].name == "EStop photo colours"
     assert len(bpy.data.collections["EStop Cameras Jump"].objects) == len(cameras)
@@ -121,13 +122,16 @@ def test_photos_to_a_clean_coloured_key_pose(clay_photos, tmp_path):
     assert np.abs(corner_colours - srgb.reshape(-1, 4)[corners, :3]).mean() < 0.05
 
     # a rerun replaces the mesh of the key pose, it does not add another object (here from a third of
-    # the photos: the rerun's path in a third of the time)
+    # the photos at a coarser Detail: the rerun's path in a fraction of the time)
     for camera in cameras[4:]:
         (tmp_path / pathlib.Path(camera["path"]).name).unlink()
     objects = len(bpy.data.objects)
+    state.hull_resolution = 80
     assert bpy.ops.estopmotion.reconstruct(key_pose="Jump") == {'FINISHED'}
     assert len(bpy.data.objects) == objects and state.key_poses["Jump"].object == obj
     assert "4/4 photos with cameras" in state.last_reconstruction
+    # half the voxels across: about a quarter of the faces (the scan's were 260k at the default 160)
+    assert len(obj.data.polygons) < 0.4 * scan_faces
 
 
 def test_import_a_scan_from_another_tool_and_clean_it(tmp_path):
