@@ -43,7 +43,8 @@ def arguments():
     argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--output", default=str(ROOT / "out"), help="folder for demo.blend, shot/ and demo.png")
-    parser.add_argument("--quick", action="store_true", help="fewer, smaller photos, a coarser hull and no stereo (for the tests)")
+    parser.add_argument("--quick", action="store_true",
+                        help="fewer, smaller photos, a coarser hull and no stereo (for the tests)")
     return parser.parse_args(argv)
 
 

@@ -100,6 +100,10 @@ def test_a_baked_texture_keeps_the_paint_that_vertex_colours_blur(clay_photos):
     assert texture_error < 0.6 * vertex_error and texture_error < 0.03
 
 
+# the booth biped's photos, plain and on the mat: no test reads the exact masks
+BOOTH_SHOTS = dict(width=480, height=360, rings=((15.0, 8), (40.0, 8)), samples=12, masks=False, denoise="FAST")
+
+
 @pytest.fixture(scope="module")
 def booth_biped():
     """A figure of one clay colour on a turntable in a white booth (Cycles, 16 photos at 480x360,
@@ -109,7 +113,7 @@ def booth_biped():
     from core.procedural import clay_figure
 
     V, F, colours = clay_figure("biped", "plain", seed=0)
-    cameras = booth_photos(V, F, colours, 480, 360, rings=((15.0, 8), (40.0, 8)), samples=12, masks=False, denoise="FAST")
+    cameras = booth_photos(V, F, colours, **BOOTH_SHOTS)
     hull = reconstruct([c["path"] for c in cameras], cameras, ReconstructionOptions(mode="CALIBRATED", stereo=False))
     return V, F, cameras, hull
 
@@ -144,8 +148,7 @@ def test_free_capture_of_plain_clay_on_the_printed_mat_takes_the_mat_away(booth_
 
     _, _, _, given = booth_biped
     V, F, colours = clay_figure("biped", "plain", seed=0)
-    on_mat = booth_photos(V, F, colours, 480, 360, rings=((15.0, 8), (40.0, 8)), samples=12, mat=True, masks=False,
-                          denoise="FAST")
+    on_mat = booth_photos(V, F, colours, mat=True, **BOOTH_SHOTS)
     result = reconstruct([c["path"] for c in on_mat], None, ReconstructionOptions(mode="FREE", stereo=False))
     calibrated, _, _ = score_figure(given.vertices, given.faces, V, F)
     free, f_score, junk = score_figure(into_truth_frame(result, on_mat, V, F), result.faces, V, F)
