@@ -82,12 +82,16 @@ def _run(binary, arguments, report, within, message):
             "('colmap -h' says 'with CUDA'), or clear the COLMAP path in the preferences to use the CPU stereo.")
 
 
-def colmap_depth_maps(binary, cams, masks, depth_range, scale, workspace, report):
-    """Depth maps (camera z, NaN where unknown) of every camera at 1/``scale`` of its photo's size,
-    by COLMAP's PatchMatch stereo with geometric consistency."""
+def require_colmap_program(binary):
+    """Refuses a COLMAP path that names no program (checked before the reconstruction's minutes)."""
     if not (os.path.isfile(binary) and os.access(binary, os.X_OK)) and shutil.which(binary) is None:
         raise EStopError(f"There is no COLMAP program at '{binary}': set the path to colmap (colmap.exe on "
                          "Windows) in E-StopMotion's preferences, or clear it to use the CPU stereo.")
+
+
+def colmap_depth_maps(binary, cams, masks, depth_range, scale, workspace, report):
+    """Depth maps (camera z, NaN where unknown) of every camera at 1/``scale`` of its photo's size,
+    by COLMAP's PatchMatch stereo with geometric consistency."""
     folder, names = image_names([c["path"] for c in cams])
     sparse, dense = os.path.join(workspace, "sparse"), os.path.join(workspace, "dense")
     write_text_model(sparse, cams, names)

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .colmap_dense import colmap_depth_maps, image_names, write_text_model
+from .colmap_dense import colmap_depth_maps, image_names, require_colmap_program, write_text_model
 from .dependencies import require
 from .errors import EStopError
 from .photos import check_photos, read_photo, srgb_to_linear
@@ -144,6 +144,8 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
         raise EStopError(f"Unknown capture mode '{options.mode}': use one of {', '.join(MODES)}.")
     for library in ("pycolmap", "pymeshlab"):  # before minutes of work, not after
         require(library, "Reconstruction")
+    if options.stereo and options.colmap_binary:
+        require_colmap_program(options.colmap_binary)
     paths = [os.fspath(p) for p in image_paths]
     photos = check_photos(paths)
     steps = _Steps(progress, options.stereo)

@@ -144,9 +144,12 @@ def test_a_colmap_program_makes_the_depth_maps_that_carve_the_hollow(bitten_ball
 def test_a_missing_or_failing_colmap_program_says_what_to_do(bitten_ball_photos):
     cameras, program, _ = bitten_ball_photos
     paths = [c["path"] for c in cameras]
+    steps = []
     with pytest.raises(EStopError, match="no COLMAP program at '/nowhere/colmap'.*preferences"):
         reconstruct(paths, cameras, ReconstructionOptions(mode="CALIBRATED", hull_resolution=32,
-                                                          colmap_binary="/nowhere/colmap"))
+                                                          colmap_binary="/nowhere/colmap"),
+                    progress=lambda fraction, message: steps.append(message) or True)
+    assert steps == []  # refused before the first step, not after the hull's minutes
     os.environ["FAKE_COLMAP_FAIL"] = "patch_match_stereo"
     with pytest.raises(EStopError, match=r"patch_match_stereo failed \(Error: CUDA not available\).*built with CUDA"):
         reconstruct(paths, cameras, ReconstructionOptions(mode="CALIBRATED", hull_resolution=32, colmap_binary=program))
