@@ -794,10 +794,26 @@ def _depth_at(cam, depth, X, scale):
     return d, z
 
 
-def _signed_pixel_distance(mask):
-    """Per pixel: distance to the silhouette's edge, positive outside, negative inside."""
+def _signed_pixel_distance(mask, reach=None):
+    """Per pixel: distance to the silhouette's edge, positive outside, negative inside.
+
+    With ``reach`` (pixels), exact only within that of the silhouette's bounding box, and beyond it
+    the distance to that box: less than the true one, but at least ``reach``. A hull clips its
+    field a few voxels out, so the transform need only cover the box, often a tenth of the photo."""
     from scipy.ndimage import distance_transform_edt
-    return (distance_transform_edt(~mask) - distance_transform_edt(mask)).astype(np.float32)
+
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    if reach is None or not len(rows):
+        return (distance_transform_edt(~mask) - distance_transform_edt(mask)).astype(np.float32)
+    h, w = mask.shape
+    dy = np.maximum(np.maximum(rows[0] - np.arange(h), np.arange(h) - rows[-1]), 0).astype(np.float32)
+    dx = np.maximum(np.maximum(cols[0] - np.arange(w), np.arange(w) - cols[-1]), 0).astype(np.float32)
+    out = np.sqrt(dy[:, None] ** 2 + dx[None, :] ** 2)
+    r0, r1 = max(rows[0] - reach, 0), min(rows[-1] + reach + 1, h)
+    c0, c1 = max(cols[0] - reach, 0), min(cols[-1] + reach + 1, w)
+    crop = mask[r0:r1, c0:c1]  # holds every silhouette pixel and the backdrop around them: exact in it
+    out[r0:r1, c0:c1] = distance_transform_edt(~crop) - distance_transform_edt(crop)
+    return out
 
 
 def _bilinear_inside(image, u, v):
@@ -887,12 +903,15 @@ def _hull_values(X, cams, distances, min_views=2, dissent=0.0, loose=None):
     return value
 
 
-def _loose_distances(masks, loose, distances):
-    """The distance maps of the ``loose`` silhouettes (``_hull_values``): a view whose silhouette has
-    no doubtful pixels (every given mask) shares its strict map, which the hull then samples once."""
+def _hull_distances(masks, loose, reaches):
+    """The silhouettes' distance maps (``_signed_pixel_distance`` within ``reaches``, one per view),
+    and those of the ``loose`` silhouettes (``_hull_values``): a view whose silhouette has no
+    doubtful pixels (every given mask) shares its strict map, which the hull then samples once."""
+    distances = [_signed_pixel_distance(m, r) for m, r in zip(masks, reaches)]
     if loose is None:
-        return None
-    return [d if np.array_equal(m, l) else _signed_pixel_distance(l) for m, l, d in zip(masks, loose, distances)]
+        return distances, None
+    return distances, [d if np.array_equal(m, l) else _signed_pixel_distance(l, r)
+                       for m, l, d, r in zip(masks, loose, distances, reaches)]
 
 
 def figure_grid(cams, masks, resolution, dissent=0.0, loose=None):
@@ -904,8 +923,8 @@ def figure_grid(cams, masks, resolution, dissent=0.0, loose=None):
     distance = np.median(np.linalg.norm(centres - focus, axis=1))
     half_fov = min(np.arctan(0.5 * min(c["width"], c["height"]) / c["K"][0, 0]) for c in cams)
     half = distance * np.tan(half_fov) * 1.2
-    distances = [_signed_pixel_distance(m) for m in masks]
-    loose = _loose_distances(masks, loose, distances)
+    # the coarse carves need only the sign, which any reach keeps past a bilinear lookup's pixel
+    distances, loose = _hull_distances(masks, loose, [3] * len(masks))
     lo, hi = focus - half, focus + half
     for _ in range(2):  # carve coarsely, shrink the box to what is left, once more
         n = 48
@@ -919,24 +938,25 @@ def figure_grid(cams, masks, resolution, dissent=0.0, loose=None):
         lo, hi = X[inside].min(axis=0) - 2 * spacing, X[inside].max(axis=0) + 2 * spacing
     spacing = (hi - lo).max() / resolution
     lo, hi = lo - 3 * spacing, hi + 3 * spacing
-    grid = VoxelGrid(lo, spacing, tuple(np.ceil((hi - lo) / spacing).astype(int) + 1))
-    grid.distances, grid.loose = distances, loose
-    return grid
+    return VoxelGrid(lo, spacing, tuple(np.ceil((hi - lo) / spacing).astype(int) + 1))
 
 
 def hull_field(grid, cams, masks, dissent=0.0, loose=None, chunk=1 << 20):
     """The visual hull's field over the grid (world units, positive outside); ``dissent``,
     ``loose``: see ``_hull_values``."""
-    distances = getattr(grid, "distances", None) or [_signed_pixel_distance(m) for m in masks]
-    if loose is not None:
-        loose = getattr(grid, "loose", None) or _loose_distances(masks, loose, distances)
+    clip = 10 * grid.spacing
+    reaches = []
+    for cam in cams:  # the pixels that clip spans at the grid's nearest point (depth is linear: a corner)
+        nearest = (grid.corners() @ cam["R"].T + cam["t"])[:, 2].min()
+        reaches.append(int(np.ceil(clip * cam["K"][0, 0] / nearest)) + 2 if nearest > 0 else None)
+    distances, loose = _hull_distances(masks, loose, reaches)
     total = int(np.prod(grid.shape))
     out = np.empty(total)
     for start in range(0, total, chunk):
         index = np.arange(start, min(total, start + chunk))
         out[index] = _hull_values(grid.points(index), cams, distances, dissent=dissent, loose=loose)
-    out = np.minimum(out, 10 * grid.spacing)
-    _close_box(grid, out, 10 * grid.spacing)
+    out = np.minimum(out, clip)
+    _close_box(grid, out, clip)
     return out
 
 

@@ -28,6 +28,24 @@ def test_silhouettes_keep_the_outline_even_when_the_figure_is_close_to_the_backd
         assert abs(mask.sum() - area) < 0.005 * area
 
 
+def test_a_silhouettes_distance_within_its_reach_is_exact_and_beyond_it_at_least_the_reach():
+    from core.reconstruct import _signed_pixel_distance
+
+    rng = np.random.default_rng(1)
+    for shape, reach in (((60, 80), 3), ((120, 90), 12), ((50, 50), 40)):
+        for _ in range(5):
+            mask = np.zeros(shape, dtype=bool)
+            r0, c0 = rng.integers(0, shape[0] // 2), rng.integers(0, shape[1] // 2)
+            mask[r0:r0 + rng.integers(1, shape[0] // 2), c0:c0 + rng.integers(1, shape[1] // 2)] = True
+            mask &= rng.random(shape) < 0.7  # ragged, with holes and specks
+            full, near = _signed_pixel_distance(mask), _signed_pixel_distance(mask, reach)
+            close = full < reach
+            assert np.array_equal(near[close], full[close]) and (near[~close] >= reach).all()
+            assert (near <= full).all()
+    empty = np.zeros((20, 30), dtype=bool)
+    assert np.array_equal(_signed_pixel_distance(empty, 3), _signed_pixel_distance(empty))
+
+
 def test_silhouettes_fill_holes_and_drop_specks():
     photo = disc_photo((150, 110), 60, np.array((0.6, 0.3, 0.1)), (0.1, 0.4, 0.1))
     photo[100:110, 140:150] = photo[5, 5]        # a patch of backdrop colour inside the figure
