@@ -27,8 +27,10 @@ $(VENV45)/.installed: requirements/bpy45.txt
 extension: $(VENV52)/.installed
 	$(VENV52)/bin/python scripts/build_extension.py
 
-# The whole suite against Blender 5.2 (Python 3.13) and Blender 4.5 (Python 3.11).
-test: setup extension
+# The whole suite against Blender 5.2 (Python 3.13) and Blender 4.5 (Python 3.11). The two
+# installs and the zips are mostly downloads and unpacking: side by side they take half the time.
+test:
+	$(MAKE) --no-print-directory -j3 setup extension
 	$(VENV52)/bin/python -m pytest -q --durations=15 $(PYTEST_ARGS) tests
 	$(VENV45)/bin/python -m pytest -q --durations=15 $(PYTEST_ARGS) tests
 

@@ -26,14 +26,14 @@ def empty_file(extension):
 
 @pytest.fixture(scope="session")
 def clay_photos(tmp_path_factory, extension):
-    """The clay figure photographed from two rings of 18 cameras at 1024x768 (as in bench-recon), with a Middlebury-style
-    calibration file: (true vertices, faces, cameras, folder, calibration path)."""
+    """The clay figure photographed from two rings of 9 cameras at 1024x768 (every other camera of bench-recon's), with
+    a Middlebury-style calibration file: (true vertices, faces, cameras, folder, calibration path)."""
     from core.procedural import clay_character
     from turntable_scene import cached_turntable, ring_cameras
 
     folder = tmp_path_factory.mktemp("clay_photos")
     V, F, colours = clay_character()
-    cameras = cached_turntable(str(folder), V, F, colours, ring_cameras(1024, 768))
+    cameras = cached_turntable(str(folder), V, F, colours, ring_cameras(1024, 768, rings=((12.0, 9), (38.0, 9))))
     calibration = folder / "clay_par.txt"
     lines = [str(len(cameras))]
     for c in cameras:

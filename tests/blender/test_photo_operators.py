@@ -66,9 +66,9 @@ def test_a_pose_from_the_same_booth_needs_that_pose_reconstructed_first(tmp_path
 
 def test_photos_to_a_clean_coloured_key_pose(clay_photos, tmp_path):
     V, F, cameras, folder, calibration = clay_photos
-    # every third photo (6 per ring): the operators' path is what this checks, and a third of the
-    # photos reconstructs in a third of the time (the calibration's other cameras are not used)
-    cameras = cameras[::3]
+    # every other photo (9, 80 degrees apart on alternate rings): the operators' path is what this
+    # checks, and half the photos reconstruct in half the time (the calibration's others are not used)
+    cameras = cameras[::2]
     for camera in cameras:
         (tmp_path / pathlib.Path(camera["path"]).name).symlink_to(camera["path"])
     state = bpy.context.scene.estopmotion

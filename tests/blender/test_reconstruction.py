@@ -21,7 +21,6 @@ def camera_centres(cameras):
 @pytest.mark.one_line
 def test_stereo_recovers_the_hollows_the_visual_hull_misses(clay_photos):
     V, F, cameras, _, _ = clay_photos
-    cameras = cameras[::2]  # 9 photos per ring: half the time of all 36, the same finding
     diagonal = bounding_box_diagonal(V)
     paths = [c["path"] for c in cameras]
     scores = {}
@@ -32,8 +31,8 @@ def test_stereo_recovers_the_hollows_the_visual_hull_misses(clay_photos):
     hull, stereo = scores[False], scores[True]
     print(f"hull {100 * hull.chamfer / diagonal:.3f} % F {hull.f_score:.3f}; "
           f"stereo {100 * stereo.chamfer / diagonal:.3f} % F {stereo.f_score:.3f}")
-    # measured with these 18 photos: hull 0.26 %, F 0.81; stereo 0.20 %, F 0.91 (all 36: hull 0.23 %, F 0.88;
-    # stereo 0.17 %, F 0.94; truth against itself: 0.15 %, F 0.96 at 100k samples)
+    # measured with these 18 photos: hull 0.29 %, F 0.78; stereo 0.23 %, F 0.87 (truth against itself: 0.15 %,
+    # F 0.96 at 100k samples)
     assert stereo.chamfer < 0.85 * hull.chamfer and stereo.f_score > hull.f_score + 0.03
     # the given cameras are checked against the photos: SIFT points triangulate onto them within a pixel
     assert result.registered == result.total == len(cameras) and result.reprojection_error < 1.0
@@ -44,7 +43,6 @@ def test_stereo_recovers_the_hollows_the_visual_hull_misses(clay_photos):
 @pytest.mark.one_line
 def test_free_capture_solves_cameras_from_the_photos(clay_photos):
     V, F, cameras, _, _ = clay_photos
-    cameras = cameras[::2]  # 9 photos per ring, 40 degrees apart: half the time of all 36
     diagonal = bounding_box_diagonal(V)
     result = reconstruct([c["path"] for c in cameras], None, ReconstructionOptions(mode="TURNTABLE", photos_per_turn=9,
                                                                                   stereo=False))
