@@ -196,7 +196,9 @@ def write_reconstruction(operator, context, pose_name, result):
                                  f"{len(result.faces):,} faces, {result.timings.get('total', 0):.0f} s")
     for warning in result.warnings:
         operator.report({'WARNING'}, warning)
-    operator.report({'INFO'}, state.last_reconstruction)
+    # where the time went, for pipeline scripts (the panel keeps the short line)
+    phases = ", ".join(f"{name} {seconds:.0f} s" for name, seconds in result.timings.items() if name != "total")
+    operator.report({'INFO'}, f"{state.last_reconstruction} ({phases})" if phases else state.last_reconstruction)
 
 
 CLASSES = (ESTOPMOTION_OT_import_photos, ESTOPMOTION_OT_preview_silhouette, ESTOPMOTION_OT_reconstruct)
