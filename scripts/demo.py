@@ -293,13 +293,17 @@ def main():
             end = shape_key_array(base, f"EStop {k + 1:.3f}")
             ts = np.arange(1, settings["steps"] + 1) / (settings["steps"] + 1)
             frames = [shape_key_array(base, f"EStop {k + t:.3f}") for t in ts]
-            report = distortion_report(frames, ts, start, end, F, edge_lengths=False)
-            distortions.append((report.area_stats["mean_abs"], report.volume_stats["mean_abs"] if report.volume is not None else 0.0))
+            report = distortion_report(frames, ts, start, end, F)
+            distortions.append((report.area_stats["mean_abs"],
+                                report.volume_stats["mean_abs"] if report.volume is not None else 0.0,
+                                report.edge_stats["mean_abs"]))
             if k == 0:  # the arm goes up: the rest of the figure stays (as still as the scans agree)
                 drift = [still_part_drift(frames, ts, start, end, still) for still in (0.001, 0.005)]
         return {"registration_rms_pct": [round(e, 3) for e in errors],
-                "area_pct": round(100 * max(a for a, _ in distortions), 4),
-                "volume_pct": round(100 * max(v for _, v in distortions), 4),
+                # the total area is held to the key poses' blend by the interpolator: the edges show local stretch
+                "area_pct": round(100 * max(d[0] for d in distortions), 4),
+                "volume_pct": round(100 * max(d[1] for d in distortions), 4),
+                "edge_length_pct": round(100 * max(d[2] for d in distortions), 3),
                 "drift_pct_of_vertices_moving_under_0.1_and_0.5_pct": [None if d is None else round(100 * d, 4)
                                                                          for d in drift],
                 "shape_keys": len(keys), "frames": [scene.frame_start, scene.frame_end]}
@@ -322,6 +326,7 @@ def main():
         operator(bpy.ops.estopmotion.align_camera)
         sun = bpy.data.objects.new("Key light", bpy.data.lights.new("Key light", 'SUN'))
         sun.data.energy = 3.0
+        sun.data.angle = np.radians(20.0)  # soft, as the set's key (a 2 m area light 5.8 m away) casts them
         sun.rotation_euler = (0.8, 0.0, -0.7)
         scene.collection.objects.link(sun)
         for other in scene.objects:

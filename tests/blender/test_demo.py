@@ -21,9 +21,13 @@ def test_the_quick_demo_makes_a_composited_shot_from_booth_photos(tmp_path):
         scan = next(v for k, v in summary.items() if k.startswith(f"2. reconstruct Pose {pose}"))
         assert scan["chamfer_pct"] < 1.0 and scan["f_score"] > 0.35, scan
     shot = next(v for k, v in summary.items() if k.startswith("3b."))
-    assert max(shot["registration_rms_pct"]) < 2.5, shot  # measured 1.1 %, against the true poses
-    # the registered coarse scans' in-betweens: measured 0.04-0.76 % area, 0.73-2.3 % volume over four runs
-    assert shot["area_pct"] < 3.0 and shot["volume_pct"] < 6.0, shot
+    assert max(shot["registration_rms_pct"]) < 2.5, shot  # measured 0.8-1.1 %, against the true poses
+    # the registered coarse scans' in-betweens: the interpolator holds the total area to the key poses'
+    # blend; measured 0.59 % volume, 0.39 % mean edge-length change
+    assert shot["area_pct"] < 0.05 and shot["volume_pct"] < 3.0 and shot["edge_length_pct"] < 1.5, shot
+    # the body stays while the arm goes up: measured 0.018 % of the diagonal (each part following its
+    # interpolated centroid, 0.3-1.5 %)
+    assert shot["drift_pct_of_vertices_moving_under_0.1_and_0.5_pct"][0] < 0.1, shot
     aligned = next(v for k, v in summary.items() if k.startswith("4."))
     assert aligned["reprojection_px"] < 3.0 and aligned["warning"] is None, aligned  # measured 1.5-2.2 px
 
