@@ -75,7 +75,7 @@ def print_still_parts(steps=9):
     print("interpolated centroid, no area restored: the interpolation before issue 13);")
     print("'per face': each triangle's |relative area change| (area-weighted), which the total's signed sum")
     print("can hide: where a body bends a little everywhere and a shoulder shrinks, the changes cancel")
-    print(f"{'pair':40s} {'drift: centroid':>15s} {'still parts':>12s} {'area':>7s} {'volume':>7s} {'per face':>9s}")
+    print(f"{'pair':40s} {'drift: centroid':>15s} {'still parts':>12s} {'area':>7s} {'volume':>7s} {'per face':>18s}")
     worst_drift, worst_area, worst_volume = 0.0, 0.0, 0.0
     for name, V0, V1, F in still_cases():
         runs = []
@@ -89,7 +89,8 @@ def print_still_parts(steps=9):
         worst_drift = max(worst_drift, d1 or 0.0)
         worst_area, worst_volume = max(worst_area, a1 / a0), max(worst_volume, v1 / v0)
         shown = lambda d: "-" if d is None else f"{100 * d:.4f} %"  # noqa: E731
-        print(f"{name:40s} {shown(d0):>15s} {shown(d1):>12s} {a1 / a0:6.2f}x {v1 / v0:6.2f}x {f1 / f0:8.2f}x")
+        print(f"{name:40s} {shown(d0):>15s} {shown(d1):>12s} {a1 / a0:6.2f}x {v1 / v0:6.2f}x "
+              f"{100 * f1:8.4f} % {f1 / f0:5.2f}x")
     print(f"target: drift <= 0.05 %: worst {100 * worst_drift:.4f} % -> {'met' if worst_drift <= 5e-4 else 'MISSED'}; "
           f"distortion within 5 % of the centroid rule's: worst area {worst_area:.2f}x, volume {worst_volume:.2f}x -> "
           f"{'met' if max(worst_area, worst_volume) <= 1.05 else 'MISSED'}")
