@@ -23,6 +23,12 @@ transforms per vertex cannot follow large rotations):
   lies relative to the landmarks, measured along the surface (its geodesic
   distances to them barely change as limbs bend), beside its position; the
   geodesic share halves at every stiffness, and closest points alone finish;
+- that start still ends in the wrong basin when a pose is far from the source (a
+  head turned past 90 degrees, a limb laid along the body): the stiff steps hold
+  the rest shape while closest points pull. A second start fits the handles straight
+  to the geodesic places (each vertex to the target point placed alike, robustly
+  weighted), then runs the soft steps only. Of the two fits the one the final
+  projection leaves nearer the target is kept: a part in the wrong basin stays off;
 - correspondences go both ways, so parts cannot slide off and leave some of the
   target uncovered: source samples to the closest point on the target surface,
   target samples to the nearest source vertex, both point-to-plane, on a fixed
@@ -30,8 +36,9 @@ transforms per vertex cannot follow large rotations):
   few steps (they change slowly).
 A final projection puts every vertex that is already close, facing the same way, on the
 target surface. Each landmark's region is then checked (its landmark's residual, its area
-change, its distance to the target before the projection), and the doubtful ones are
-named in the warnings, because a fit with a limb on the wrong limb looks registered.
+change, its distance to the target before the projection, how far its vertices ended from
+their geodesic places), and the doubtful ones are named in the warnings, because a fit
+with a limb on the wrong limb looks registered.
 """
 
 import time
@@ -79,6 +86,10 @@ class NricpOptions:
     project_within: float = 0.02  # the final projection moves vertices this close (x target diagonal)
     geodesic_weight: float = 1.0  # share of the landmarks' geodesic distances in the first matches; 0: off
     geodesic_steps: int = 3  # stiffness steps that match on them, the share halving at each
+    # The second start (for poses far apart): the handles fitted to the geodesic places, then the
+    # steps from this stiffness down, with the landmarks on and this geodesic share; 0: one start only.
+    descriptor_start: float = 6.0
+    descriptor_share: float = 0.25
 
 
 @dataclass
@@ -148,13 +159,20 @@ def register_nricp(source_vertices, source_faces, target_vertices, target_faces,
     space = _SkinningSpace(P[inner], index[Fs], opts)
     landmarks_inner = np.stack([index[active[:, 0]], active[:, 1]], axis=1)
     # each source vertex's geodesic place relative to the landmarks: the fit's first matches and the checks' regions
-    places = _geodesic_descriptors(P[inner], index[Fs], landmarks_inner[:, 0]) if len(landmarks_inner) >= 3 else None
-    fitted, history = _fit(space, target, landmarks_inner, places, opts, diagonal, report)
+    places = target_places = None
+    if len(landmarks_inner) >= 3:
+        places = _geodesic_descriptors(P[inner], index[Fs], landmarks_inner[:, 0])
+        target_places = _geodesic_descriptors(Vt, Ft, landmarks_inner[:, 1])
+    # The starts end in different basins, and closest points cannot tell the wrong one; what
+    # the final projection could not put on the target mostly can (a limb off its place).
+    fits = _fit(space, target, landmarks_inner, places, target_places, opts, diagonal, report)
+    within = opts.project_within * diagonal
+    fitted, history = min(fits, key=lambda fit: _leftover_distance(fit[0], index[Fs], target, within))
     X[inner] = fitted
 
     d2, face, closest = target.tree.squared_distance(Vt, Ft, X)
     regions, doubt = _fit_checks(P[inner], X[inner], index[Fs], target, face[inner], closest[inner],
-                                 landmarks_inner, places, [names[i] for i in np.flatnonzero(index[pairs[:, 0]] >= 0)]
+                                 landmarks_inner, places, target_places, [names[i] for i in np.flatnonzero(index[pairs[:, 0]] >= 0)]
                                  if names else None, diagonal)
     warnings += _doubt_warnings(regions)
     vertex_doubt = np.zeros(len(X))
@@ -162,15 +180,27 @@ def register_nricp(source_vertices, source_faces, target_vertices, target_faces,
     if opts.project:
         # Only what is already close, facing the same way, moves onto the target: a vertex
         # far off or on the wrong side would be dragged onto whatever surface is nearest.
-        normals = igl.per_vertex_normals(X[inner], index[Fs])
-        facing = np.einsum("ij,ij->i", np.nan_to_num(normals), target.face_normals[face[inner]]) > 0
-        near = d2[inner] < (opts.project_within * diagonal) ** 2
-        moved = inner[near & facing]
+        moved = inner[_projectable(X[inner], index[Fs], target, face[inner], d2[inner], within)]
         X[moved] = closest[moved]
         d2[moved] = 0.0  # now on the target surface
     distances = np.sqrt(d2)
     target_distances = np.sqrt(igl.point_mesh_squared_distance(Vt, X, Fs)[0])
     return NricpResult(X, distances, target_distances, history, (scale, R, t), warnings, regions, vertex_doubt)
+
+
+def _projectable(X, F, target, face, d2, within):
+    """The vertices the final projection moves: closer than ``within`` to the target, facing the same way."""
+    normals = np.nan_to_num(igl.per_vertex_normals(X, F))
+    return (d2 < within ** 2) & (np.einsum("ij,ij->i", normals, target.face_normals[face]) > 0)
+
+
+def _leftover_distance(X, F, target, within):
+    """Mean distance between the fit and the target that the final projection would leave."""
+    d2, face, closest = target.tree.squared_distance(target.V, target.F, X)
+    moves = _projectable(X, F, target, face, d2, within)
+    projected = np.where(moves[:, None], closest, X)
+    back = np.sqrt(igl.point_mesh_squared_distance(target.V, projected, F)[0])
+    return float(np.sqrt(np.where(moves, 0.0, d2)).mean() + back.mean())
 
 
 class _SkinningSpace:
@@ -267,21 +297,22 @@ def _rotation_groups(P, count):
     return group.ravel()
 
 
-def _fit(space, target, landmarks, places, opts, diagonal, report):
+def _fit(space, target, landmarks, places, target_places, opts, diagonal, report):
     """The non-rigid ICP proper, in the skinning subspace: for each stiffness, alternate
-    correspondences with the local (rotations) and global (handles) ARAP steps."""
+    correspondences with the local (rotations) and global (handles) ARAP steps.
+
+    Returns a ``(vertices, history)`` fit per start (see below)."""
     M, n = space.M, space.n
     Vt = target.V
     geodesic = places is not None and opts.geodesic_weight > 0 and opts.geodesic_steps > 0
     if geodesic:
         # Position and geodesic place in one search space, each in units of its mesh's size.
-        Gt = _geodesic_descriptors(Vt, target.F, landmarks[:, 1])
         # On their principal axes: the distances to the landmarks are strongly correlated, and a
         # k-d tree splits along the axes, so it searches the rotated ones faster (about 1.4x on the
         # lion). A rotation keeps every distance, so the matches are the same.
-        spread = Gt - Gt.mean(axis=0)
+        spread = target_places - target_places.mean(axis=0)
         axes = np.linalg.eigh(spread.T @ spread)[1]
-        Gs, Gt = places @ axes, Gt @ axes
+        Gs, Gt = places @ axes, target_places @ axes
         size = np.sqrt(surface_area(Vt, target.F))
     samples = np.arange(0, n, max(1, n // opts.samples))
     Ms = M[samples]
@@ -312,63 +343,120 @@ def _fit(space, target, landmarks, places, opts, diagonal, report):
             landmark_terms(H, g)
             theta = solve(H, g, theta)
 
-    history = []
-    for step, stiffness in enumerate(opts.stiffness):
-        if report(step / (len(opts.stiffness) + 1), f"Registering: stiffness {stiffness:g}") is False:
-            raise EStopError("Registration cancelled.")
-        start = time.perf_counter()
-        share = opts.geodesic_weight * 0.5 ** step if geodesic and step < opts.geodesic_steps else 0.0
-        if share:
-            target_joint = cKDTree(np.concatenate([Vt / size, share * Gt], axis=1))  # the same all step
-        for iteration in range(1, opts.iterations + 1):
-            if (iteration - 1) % opts.refresh_every == 0:
-                # Correspondences, normals and weights change slowly: between refreshes only the
-                # points move along the planes, so the data term's matrix is kept.
-                X = M @ theta
-                normals = igl.per_vertex_normals(X, space.F)
-                if share:
-                    # Source samples to the target vertex nearest in position and geodesic place.
-                    j = target_joint.query(np.concatenate([X[samples] / size, share * Gs[samples]], axis=1))[1]
-                    closest, n_t = Vt[j], target.vertex_normals[j]
-                    ok = ~target.boundary_vertex[j]
-                else:
-                    # Source samples to the target: the closest point on its surface, and that face's plane.
-                    d2, face, closest = target.tree.squared_distance(Vt, target.F, X[samples])
-                    n_t = target.face_normals[face]
-                    ok = (d2 < too_far) & ~target.boundary_face[face] \
-                        & (np.einsum("ij,ij->i", normals[samples], n_t) > cos_limit)
-                weighted_s = (Ms * (ok * sample_weight)[:, None]).T
-                data = weighted_s @ Ms
-                # Target samples to the source's tangent plane at the nearest source vertex.
-                if opts.symmetric_weight > 0:
+    def icp(theta, schedule, progress):
+        """The stiffness steps of ``schedule``: (stiffness, geodesic share, landmarks on) each."""
+        history = []
+        for step, (stiffness, share, pull) in enumerate(schedule):
+            if report(progress(step), f"Registering: stiffness {stiffness:g}") is False:
+                raise EStopError("Registration cancelled.")
+            start = time.perf_counter()
+            if share:
+                target_joint = cKDTree(np.concatenate([Vt / size, share * Gt], axis=1))  # the same all step
+            for iteration in range(1, opts.iterations + 1):
+                if (iteration - 1) % opts.refresh_every == 0:
+                    # Correspondences, normals and weights change slowly: between refreshes only the
+                    # points move along the planes, so the data term's matrix is kept.
+                    X = M @ theta
+                    normals = igl.per_vertex_normals(X, space.F)
                     if share:
-                        joint = cKDTree(np.concatenate([X / size, share * Gs], axis=1))
-                        nearest = joint.query(np.concatenate([target_points / size, share * Gt[t_samples]], axis=1))[1]
+                        # Source samples to the target vertex nearest in position and geodesic place.
+                        j = target_joint.query(np.concatenate([X[samples] / size, share * Gs[samples]], axis=1))[1]
+                        closest, n_t = Vt[j], target.vertex_normals[j]
+                        ok = ~target.boundary_vertex[j]
                     else:
-                        nearest = cKDTree(X, balanced_tree=False, compact_nodes=False).query(target_points)[1]
-                    Mn, n_s = M[nearest], normals[nearest]
-                    ok_back = (np.einsum("ij,ij->i", n_s, target.vertex_normals[t_samples]) > cos_limit) \
-                        & (((X[nearest] - target_points) ** 2).sum(axis=1) < too_far)
-                    weighted_n = (Mn * (ok_back * target_weight)[:, None]).T
-                    data = data + weighted_n @ Mn
-            H = stiffness * space.quadratic + data
-            g = stiffness * space.rotation_term(theta)
-            Xs = Ms @ theta
-            offset = np.einsum("ij,ij->i", n_t, Xs - closest)
-            g += weighted_s @ (Xs - n_t * offset[:, None])
-            mean_distance = float(np.abs(offset[ok]).mean()) if ok.any() else float("nan")
-            if opts.symmetric_weight > 0:
-                Xn = Mn @ theta
-                g += weighted_n @ (Xn - n_s * np.einsum("ij,ij->i", n_s, Xn - target_points)[:, None])
-            if len(landmarks) and stiffness >= opts.landmark_until:
-                landmark_terms(H, g)
-            theta_new = solve(H, g, theta)
-            moved = np.abs(Ms @ (theta_new - theta)).max()
-            theta = theta + opts.relaxation * (theta_new - theta)
-            if moved < opts.tolerance * diagonal:
-                break
-        history.append(StiffnessStep(stiffness, iteration, mean_distance, time.perf_counter() - start))
-    return M @ theta, history
+                        # Source samples to the target: the closest point on its surface, and that face's plane.
+                        d2, face, closest = target.tree.squared_distance(Vt, target.F, X[samples])
+                        n_t = target.face_normals[face]
+                        ok = (d2 < too_far) & ~target.boundary_face[face] \
+                            & (np.einsum("ij,ij->i", normals[samples], n_t) > cos_limit)
+                    weighted_s = (Ms * (ok * sample_weight)[:, None]).T
+                    data = weighted_s @ Ms
+                    # Target samples to the source's tangent plane at the nearest source vertex.
+                    if opts.symmetric_weight > 0:
+                        if share:
+                            joint = cKDTree(np.concatenate([X / size, share * Gs], axis=1))
+                            nearest = joint.query(np.concatenate([target_points / size, share * Gt[t_samples]], axis=1))[1]
+                        else:
+                            nearest = cKDTree(X, balanced_tree=False, compact_nodes=False).query(target_points)[1]
+                        Mn, n_s = M[nearest], normals[nearest]
+                        ok_back = (np.einsum("ij,ij->i", n_s, target.vertex_normals[t_samples]) > cos_limit) \
+                            & (((X[nearest] - target_points) ** 2).sum(axis=1) < too_far)
+                        weighted_n = (Mn * (ok_back * target_weight)[:, None]).T
+                        data = data + weighted_n @ Mn
+                H = stiffness * space.quadratic + data
+                g = stiffness * space.rotation_term(theta)
+                Xs = Ms @ theta
+                offset = np.einsum("ij,ij->i", n_t, Xs - closest)
+                g += weighted_s @ (Xs - n_t * offset[:, None])
+                mean_distance = float(np.abs(offset[ok]).mean()) if ok.any() else float("nan")
+                if opts.symmetric_weight > 0:
+                    Xn = Mn @ theta
+                    g += weighted_n @ (Xn - n_s * np.einsum("ij,ij->i", n_s, Xn - target_points)[:, None])
+                if pull:
+                    landmark_terms(H, g)
+                theta_new = solve(H, g, theta)
+                moved = np.abs(Ms @ (theta_new - theta)).max()
+                theta = theta + opts.relaxation * (theta_new - theta)
+                if moved < opts.tolerance * diagonal:
+                    break
+            history.append(StiffnessStep(stiffness, iteration, mean_distance, time.perf_counter() - start))
+        return theta, history
+
+    # Two starts, one fit each: the landmarks alone, then stiff steps matched on position and
+    # geodesic place (the paper's way, made for poses not far apart); and, for poses far apart,
+    # the handles fitted straight to the vertices' geodesic places, then the soft steps.
+    stiff = [(k, opts.geodesic_weight * 0.5 ** step if geodesic and step < opts.geodesic_steps else 0.0,
+              bool(len(landmarks)) and k >= opts.landmark_until) for step, k in enumerate(opts.stiffness)]
+    soft = [k for k in opts.stiffness if k <= opts.descriptor_start] if geodesic else []
+    starts = [(theta, stiff)]
+    if soft:
+        starts.append((None, [(k, opts.descriptor_share * 0.5 ** step if step < opts.geodesic_steps else 0.0, True)
+                              for step, k in enumerate(soft)]))
+    total = sum(len(schedule) for _, schedule in starts) + 1
+    fits, done = [], 0
+    for start_theta, schedule in starts:
+        if start_theta is None:
+            start_theta = _descriptor_fit(space, target, landmarks, Gs, Gt, samples, t_samples, opts.landmark_weight)
+        fitted, history = icp(start_theta, schedule, lambda step: (done + step) / total)
+        done += len(schedule)
+        fits.append((M @ fitted, history))
+    return fits
+
+
+def _descriptor_fit(space, target, landmarks, Gs, Gt, samples, t_samples, landmark_weight,
+                    stiffness=(10.0, 3.0, 1.0), iterations=10):
+    """Handles fitted, as rigidly as possible, to where the vertices' geodesic places say they go.
+
+    Each source sample goes to the target vertex with the nearest place and each target sample
+    to the source vertex's, weighted by area. Places err where a pose stretches the surface or a
+    limb touches the body, so matches far off the fit count less (Cauchy weights, re-fitted
+    every few steps), and the stiffness is lowered as the fit settles.
+    """
+    M, Vt = space.M, target.V
+    Ms = M[samples]
+    there = Vt[cKDTree(Gt).query(Gs[samples])[1]]
+    back = M[cKDTree(Gs).query(Gt[t_samples])[1]]
+    points = Vt[t_samples]
+    area_s = SURFACE_WEIGHT * space.area[samples] * (len(M) / len(samples))
+    area_t = SURFACE_WEIGHT * target.area[t_samples] * (len(Vt) / len(t_samples))
+    Ml = M[landmarks[:, 0]]
+    pinned_H, pinned_g = landmark_weight * Ml.T @ Ml, landmark_weight * Ml.T @ Vt[landmarks[:, 1]]
+    w_s, w_t = area_s, area_t
+    theta = space.identity.copy()
+    for k, stiffness in enumerate(stiffness):
+        for iteration in range(iterations):
+            if iteration % 3 == 0:
+                if k > 0:
+                    r_s = np.linalg.norm(Ms @ theta - there, axis=1)
+                    r_t = np.linalg.norm(back @ theta - points, axis=1)
+                    scale = max(np.median(np.r_[r_s, r_t]), 1e-12)
+                    w_s, w_t = area_s / (1 + (r_s / scale) ** 2), area_t / (1 + (r_t / scale) ** 2)
+                data_H = Ms.T @ (Ms * w_s[:, None]) + back.T @ (back * w_t[:, None]) + pinned_H
+                data_g = Ms.T @ (there * w_s[:, None]) + back.T @ (points * w_t[:, None]) + pinned_g
+            H = stiffness * space.quadratic + data_H
+            theta = np.linalg.solve(H + 1e-9 * np.trace(H) / len(H) * np.eye(len(H)),
+                                    stiffness * space.rotation_term(theta) + data_g)
+    return theta
 
 
 # A region (the vertices nearest a landmark along the surface) is doubtful when, before
@@ -379,6 +467,11 @@ def _fit(space, target, landmarks, places, opts, diagonal, report):
 DOUBT_RESIDUAL = 0.02
 DOUBT_STRETCH = 0.5
 DOUBT_DISTANCE = 0.005
+# ... or its vertices ended this far (|log| of the ratio: 0.4 is 1.5x) from their distances to the
+# landmarks nearest them. Between poses of one figure they keep those within about 1.2x (a limb's
+# surface stretches at its joints); a region that slid towards another part does not.
+DOUBT_PLACE = 0.4
+PLACE_LANDMARKS = 3
 
 
 @dataclass
@@ -392,17 +485,19 @@ class RegionCheck:
     stretch: float  # mean |log area ratio| of its triangles against the source
     distance: float  # mean distance to the target before the projection, x diagonal
     folded: float  # share of its triangles facing against the target surface
+    place: float  # mean |log ratio| of its vertices' distances to their nearest landmarks, target against source
 
     @property
     def doubtful(self):
-        return self.residual > DOUBT_RESIDUAL or self.stretch > DOUBT_STRETCH or self.distance > DOUBT_DISTANCE
+        return self.severity > 1
 
     @property
     def severity(self):
-        return max(self.residual / DOUBT_RESIDUAL, self.stretch / DOUBT_STRETCH, self.distance / DOUBT_DISTANCE)
+        return max(self.residual / DOUBT_RESIDUAL, self.stretch / DOUBT_STRETCH, self.distance / DOUBT_DISTANCE,
+                   self.place / DOUBT_PLACE)
 
 
-def _fit_checks(P, X, F, target, face, closest, pairs, places, names, diagonal):
+def _fit_checks(P, X, F, target, face, closest, pairs, places, target_places, names, diagonal):
     """Per region and per vertex, what says a fit failed: measured before the final projection.
 
     Returns ``(regions, doubt)``: a RegionCheck per landmark (none without 3 landmarks)
@@ -420,6 +515,12 @@ def _fit_checks(P, X, F, target, face, closest, pairs, places, names, diagonal):
     region = np.argmin(places, axis=1)
     face_region = region[F[:, 0]]
     residual = np.linalg.norm(X[pairs[:, 0]] - target.V[pairs[:, 1]], axis=1) / diagonal
+    # Where each vertex ended, relative to the landmarks nearest it on the source: its distances
+    # to them along the target's surface against the source's (the places are logs of them).
+    nearest = np.argsort(places, axis=1)[:, :PLACE_LANDMARKS]
+    ended = target_places[cKDTree(target.V).query(X)[1]]
+    place = np.abs(np.take_along_axis(ended, nearest, 1) - np.take_along_axis(places, nearest, 1)).max(axis=1)
+    region_place = np.bincount(region, place, len(pairs)) / np.maximum(np.bincount(region, minlength=len(pairs)), 1)
     checks = []
     for k in range(len(pairs)):
         mine, faces = region == k, face_region == k
@@ -428,8 +529,9 @@ def _fit_checks(P, X, F, target, face, closest, pairs, places, names, diagonal):
         name = names[k] if names is not None and k < len(names) and names[k] else f"landmark {k + 1}"
         checks.append(RegionCheck(k, name, int(mine.sum()), float(residual[k]),
                                   float(stretch[faces].mean()) if faces.any() else 0.0,
-                                  float(distance[mine].mean()), float((facing[faces] < 0).mean()) if faces.any() else 0.0))
-    return checks, np.maximum(doubt, residual[region] / DOUBT_RESIDUAL)
+                                  float(distance[mine].mean()), float((facing[faces] < 0).mean()) if faces.any() else 0.0,
+                                  float(region_place[k])))
+    return checks, np.maximum.reduce([doubt, residual[region] / DOUBT_RESIDUAL, region_place[region] / DOUBT_PLACE])
 
 
 def _ratio(a, b):
@@ -449,6 +551,9 @@ def _doubt_warnings(checks):
             why.append(f"its surface is stretched or squashed {np.exp(c.stretch):.1f}x on average")
         if c.distance > DOUBT_DISTANCE:
             why.append(f"it stayed {100 * c.distance:.1f} % of the size off the target")
+        if c.place > DOUBT_PLACE:
+            why.append(f"it ended {np.exp(c.place):.1f}x nearer to or farther from the landmarks around it "
+                       "than on the source (it may have slid onto another part)")
         out.append(f"The registration looks wrong around {c.name}: " + "; ".join(why) +
                    f". Check that {c.name} marks the same place on both meshes, or add a landmark near it.")
     if len(doubtful) > 3:

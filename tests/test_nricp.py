@@ -31,7 +31,9 @@ def test_registration_onto_a_remeshed_pose_finds_the_true_correspondence(folder,
     assert np.isfinite(result.vertices).all()
     # projected onto the scan, but for the few whose nearest surface faces the other way (26 here)
     assert (result.distances > 1e-9).mean() < 0.01 and result.distances.max() < 0.02 * np.linalg.norm(np.ptp(Vt, axis=0))
-    assert [step.stiffness for step in result.history] == list(NricpOptions().stiffness)
+    # the kept start ran its steps down to the softest: all of them, or those of the geodesic places' start
+    steps, full = [step.stiffness for step in result.history], list(NricpOptions().stiffness)
+    assert steps == full or steps == [k for k in full if k <= NricpOptions().descriptor_start]
     assert result.history[-1].mean_distance < 0.002 * np.linalg.norm(np.ptp(Vt, axis=0))
     # far better than the landmark-driven similarity alone
     scale, R, t = result.similarity
