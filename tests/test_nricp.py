@@ -7,7 +7,7 @@ import pytest
 from core.errors import EStopError
 from core.nricp import NricpOptions, pick_vertex, register_nricp
 from core.procedural import tentacle_character
-from registration_cases import ground_truth_rmse, registration_case
+from registration_cases import farthest_points, ground_truth_rmse, registration_case
 from shared_data import require_shared
 
 
@@ -20,9 +20,10 @@ def folder():
 def test_registration_onto_a_remeshed_pose_finds_the_true_correspondence(folder, pose, bound):
     """Ground truth: vertex i of the registered source against vertex i of the true pose.
 
-    Measured: 0.43 % and 0.87 % of the rest pose's diagonal (the second pose turns
-    the head by 52 degrees and stretches the neck; before the strong early landmarks
-    0.45 % and 1.59 %, and the per-vertex ARAP fit before that 0.58 % and 2.19 %). Lying on the surface is not enough: the mean distance is ~0 while
+    Measured: 0.43 % and 0.75 % of the rest pose's diagonal (the second pose turns
+    the head by 52 degrees and stretches the neck; before the geodesic places' start
+    0.43 % and 0.87 %, before the strong early landmarks 0.45 % and 1.59 %, and the
+    per-vertex ARAP fit before that 0.58 % and 2.19 %). Lying on the surface is not enough: the mean distance is ~0 while
     the correspondence error is not.
     """
     Vs, Fs, Vt, Ft, landmarks, truth = registration_case(folder, pose)
@@ -42,13 +43,13 @@ def test_registration_onto_a_remeshed_pose_finds_the_true_correspondence(folder,
     assert (result.doubt > 1).mean() < 0.05
 
 
-@pytest.mark.parametrize("pose, bound", [("5", 0.045), ("7", 0.065)])
+@pytest.mark.parametrize("pose, bound", [("5", 0.03), ("7", 0.065)])
 def test_a_lion_far_from_its_first_pose_registers_and_says_where_it_is_doubtful(pose, bound):
     """Lion pose 1 onto pose 5 (it lies down; vertices move up to 65 % of the size) and 7
     (it crouches and turns its head), 16 landmarks, re-meshed targets.
 
-    Measured 2.96 % and 4.83 %; before the geodesic start, the area scale and the strong
-    early landmarks, 16.9 % and 6.9 %. Both are above 2 %, so each must warn and name a
+    Measured 2.22 % and 4.86 %; with the landmarks' start alone 2.96 % and 4.86 %, and
+    before the geodesic matches, the area scale and the strong early landmarks, 16.9 % and 6.9 %. Both are above 2 %, so each must warn and name a
     region, and the doubt map must be red where the error is (pose 7 is wrong almost
     everywhere: 81 % of it is red, with 1.7x the error of the rest).
     """
@@ -63,6 +64,26 @@ def test_a_lion_far_from_its_first_pose_registers_and_says_where_it_is_doubtful(
     # the landmarks of a lying lion are no similarity: their own fit shrank it to 0.42 of its size (pose 7)
     area_ratio = np.sqrt(igl.doublearea(truth, Fs).sum() / igl.doublearea(Vs, Fs).sum())
     assert result.similarity[0] == pytest.approx(area_ratio, rel=0.03)
+
+
+def test_a_head_turned_90_degrees_and_an_arm_150_up_find_their_place():
+    """A generated clay figure (long ears) with its head turned 90 degrees and an arm raised
+    150 degrees, onto a re-meshed target, 16 landmarks: the truth is known per vertex.
+
+    The landmarks' start holds the rest shape in its stiff steps while closest points pull,
+    and ends with the ears and arm a little off (2.01 %); the start from the geodesic places
+    gets them (1.18 %), and the fit nearer the target is kept.
+    """
+    from core.procedural import figure_poses
+    from registration_cases import landmarks_at_truth, remeshed
+
+    (Vs, truth), Fs, _ = figure_poses("long_ears", "plain", 2, ({}, {"arm": 150, "head": 90}), resolution=64)
+    Vt, Ft = remeshed(truth, Fs)
+    landmarks = landmarks_at_truth(Vs, Vt, truth, 16)
+    error = ground_truth_rmse(register_nricp(Vs, Fs, Vt, Ft, landmarks).vertices, truth, Vs)
+    one_start = ground_truth_rmse(register_nricp(Vs, Fs, Vt, Ft, landmarks, options=NricpOptions(descriptor_start=0)).vertices,
+                                  truth, Vs)
+    assert error <= 0.015 and error < 0.75 * one_start
 
 
 def test_similar_poses_align_without_landmarks(folder):
@@ -165,3 +186,36 @@ def test_odd_meshes_register_without_nan(case):
     assert np.isfinite(result.vertices).all() and np.isfinite(result.distances).all()
     in_faces = np.unique(F)  # loose vertices stay where the similarity puts them
     assert result.distances[in_faces].max() < 1e-6 * np.linalg.norm(np.ptp(V1, axis=0))
+
+
+def test_a_region_that_slid_along_the_surface_is_doubtful(folder):
+    """A fit can lie on the target with a part slid along it, which no distance shows: the
+    vertices then end at other distances from the landmarks around them. Here the true pose,
+    with one ear's region slid a tenth of the size sideways over the surface, against the
+    true pose itself: only that region ends far from its places (1.5x and more), on the surface."""
+    from core.nricp import DOUBT_PLACE, _fit_checks, _geodesic_descriptors, _Target
+
+    Vs, Fs = igl.read_triangle_mesh(str(folder / "cheburashka_rest.obj"))
+    truth, _ = igl.read_triangle_mesh(str(folder / "poses-2_cheburashka-05.obj"))
+    Fs = Fs.astype(np.int64)
+    marks = farthest_points(Vs, 16)
+    pairs = np.stack([marks, marks], axis=1)
+    places, target_places = _geodesic_descriptors(Vs, Fs, marks), _geodesic_descriptors(truth, Fs, marks)
+    region = np.argmin(places, axis=1)
+    ear = int(np.argmax(Vs[marks, 1]))  # the highest landmark: an ear's tip
+    diagonal = igl.bounding_box_diagonal(truth)
+    target = _Target(truth, Fs)
+
+    def checks(X):
+        d2, face, closest = target.tree.squared_distance(truth, Fs, X)
+        return {c.landmark: c for c in _fit_checks(Vs, X, Fs, target, face, closest, pairs, places, target_places,
+                                                   None, diagonal)[0]}
+
+    assert max(c.place for c in checks(truth).values()) < DOUBT_PLACE / 2
+    slid = truth.copy()
+    mine = np.flatnonzero(region == ear)
+    shifted = np.linalg.norm(Vs[None, :, :] - (Vs[mine] + [0.1 * diagonal, 0.0, 0.0])[:, None, :], axis=2).argmin(axis=1)
+    slid[mine] = truth[shifted]
+    found = checks(slid)
+    assert found[ear].place > DOUBT_PLACE and found[ear].doubtful and found[ear].distance < 0.001
+    assert all(c.place < DOUBT_PLACE for k, c in found.items() if k != ear)
