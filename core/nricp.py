@@ -334,17 +334,12 @@ def _fit(space, target, landmarks, places, target_places, opts, diagonal, report
         H += opts.landmark_weight * Ml.T @ Ml
         g += opts.landmark_weight * Ml.T @ landmark_goal
 
-    def solve(H, g, theta):
-        # A small pull towards the current handles keeps the system definite when little data is left.
-        ridge = 1e-9 * np.trace(H) / len(H) + 1e-12
-        return np.linalg.solve(H + ridge * np.eye(len(H)), g + ridge * theta)
-
     if len(landmarks):
         for _ in range(opts.prewarp_iterations):
             H = opts.prewarp_stiffness * space.quadratic
             g = opts.prewarp_stiffness * space.rotation_term(theta)
             landmark_terms(H, g)
-            theta = solve(H, g, theta)
+            theta = _solve(H, g, theta)
 
     def icp(theta, schedule, progress):
         """The stiffness steps of ``schedule``: (stiffness, geodesic share, landmarks on) each."""
@@ -399,7 +394,7 @@ def _fit(space, target, landmarks, places, target_places, opts, diagonal, report
                     g += weighted_n @ (Xn - n_s * np.einsum("ij,ij->i", n_s, Xn - target_points)[:, None])
                 if pull:
                     landmark_terms(H, g)
-                theta_new = solve(H, g, theta)
+                theta_new = _solve(H, g, theta)
                 moved = np.abs(Ms @ (theta_new - theta)).max()
                 theta = theta + opts.relaxation * (theta_new - theta)
                 if moved < opts.tolerance * diagonal:
@@ -428,8 +423,14 @@ def _fit(space, target, landmarks, places, target_places, opts, diagonal, report
     return fits
 
 
+def _solve(H, g, theta):
+    # A small pull towards the current handles keeps the system definite when little data is left.
+    ridge = 1e-9 * np.trace(H) / len(H) + 1e-12
+    return np.linalg.solve(H + ridge * np.eye(len(H)), g + ridge * theta)
+
+
 def _descriptor_fit(space, target, landmarks, Gs, Gt, samples, t_samples, landmark_weight,
-                    stiffness=(10.0, 3.0, 1.0), iterations=10):
+                    stiffnesses=(10.0, 3.0, 1.0), iterations=10):
     """Handles fitted, as rigidly as possible, to where the vertices' geodesic places say they go.
 
     Each source sample goes to the target vertex with the nearest place and each target sample
@@ -448,7 +449,7 @@ def _descriptor_fit(space, target, landmarks, Gs, Gt, samples, t_samples, landma
     pinned_H, pinned_g = landmark_weight * Ml.T @ Ml, landmark_weight * Ml.T @ Vt[landmarks[:, 1]]
     w_s, w_t = area_s, area_t
     theta = space.identity.copy()
-    for k, stiffness in enumerate(stiffness):
+    for k, stiffness in enumerate(stiffnesses):
         for iteration in range(iterations):
             if iteration % 3 == 0:
                 if k > 0:
@@ -458,9 +459,7 @@ def _descriptor_fit(space, target, landmarks, Gs, Gt, samples, t_samples, landma
                     w_s, w_t = area_s / (1 + (r_s / scale) ** 2), area_t / (1 + (r_t / scale) ** 2)
                 data_H = Ms.T @ (Ms * w_s[:, None]) + back.T @ (back * w_t[:, None]) + pinned_H
                 data_g = Ms.T @ (there * w_s[:, None]) + back.T @ (points * w_t[:, None]) + pinned_g
-            H = stiffness * space.quadratic + data_H
-            theta = np.linalg.solve(H + 1e-9 * np.trace(H) / len(H) * np.eye(len(H)),
-                                    stiffness * space.rotation_term(theta) + data_g)
+            theta = _solve(stiffness * space.quadratic + data_H, stiffness * space.rotation_term(theta) + data_g, theta)
     return theta
 
 
