@@ -23,8 +23,8 @@ def test_registration_onto_a_remeshed_pose_finds_the_true_correspondence(folder,
     Measured: 0.43 % and 0.75 % of the rest pose's diagonal (the second pose turns
     the head by 52 degrees and stretches the neck; before the geodesic places' start
     0.43 % and 0.87 %, before the strong early landmarks 0.45 % and 1.59 %, and the
-    per-vertex ARAP fit before that 0.58 % and 2.19 %). Lying on the surface is not enough: the mean distance is ~0 while
-    the correspondence error is not.
+    per-vertex ARAP fit before that 0.58 % and 2.19 %). Lying on the surface is not
+    enough: the mean distance is ~0 while the correspondence error is not.
     """
     Vs, Fs, Vt, Ft, landmarks, truth = registration_case(folder, pose)
     result = register_nricp(Vs, Fs, Vt, Ft, landmarks)
@@ -49,9 +49,10 @@ def test_a_lion_far_from_its_first_pose_registers_and_says_where_it_is_doubtful(
     (it crouches and turns its head), 16 landmarks, re-meshed targets.
 
     Measured 2.22 % and 4.86 %; with the landmarks' start alone 2.96 % and 4.86 %, and
-    before the geodesic matches, the area scale and the strong early landmarks, 16.9 % and 6.9 %. Both are above 2 %, so each must warn and name a
-    region, and the doubt map must be red where the error is (pose 7 is wrong almost
-    everywhere: 81 % of it is red, with 1.7x the error of the rest).
+    before the geodesic matches, the area scale and the strong early landmarks, 16.9 % and
+    6.9 %. Both are above 2 %, so each must warn and name a region, and the doubt map must
+    be red where the error is (pose 7 is wrong almost everywhere: 89 % of it is red, with
+    3.2x the error of the rest).
     """
     Vs, Fs, Vt, Ft, landmarks, truth = registration_case(require_shared("lion"), pose, 16, rest="1")
     names = [f"mark {i + 1}" for i in range(len(landmarks))]
