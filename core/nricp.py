@@ -326,13 +326,14 @@ def _fit(space, target, landmarks, places, target_places, opts, diagonal, report
     target_points = Vt[t_samples]
     cos_limit = np.cos(np.radians(opts.max_normal_angle))
     too_far = (opts.outlier_distance * diagonal) ** 2
+    # The landmarks' pull: the same quadratic and linear terms in every solve that has them.
     Ml = M[landmarks[:, 0]]
-    landmark_goal = Vt[landmarks[:, 1]]
+    pinned = (opts.landmark_weight * Ml.T @ Ml, opts.landmark_weight * Ml.T @ Vt[landmarks[:, 1]])
     theta = space.identity.copy()
 
     def landmark_terms(H, g):
-        H += opts.landmark_weight * Ml.T @ Ml
-        g += opts.landmark_weight * Ml.T @ landmark_goal
+        H += pinned[0]
+        g += pinned[1]
 
     if len(landmarks):
         for _ in range(opts.prewarp_iterations):
@@ -416,7 +417,7 @@ def _fit(space, target, landmarks, places, target_places, opts, diagonal, report
     fits, done = [], 0
     for start_theta, schedule in starts:
         if start_theta is None:
-            start_theta = _descriptor_fit(space, target, landmarks, Gs, Gt, samples, t_samples, opts.landmark_weight)
+            start_theta = _descriptor_fit(space, target, pinned, Gs, Gt, samples, t_samples)
         fitted, history = icp(start_theta, schedule, lambda step: (done + step) / total)
         done += len(schedule)
         fits.append((M @ fitted, history))
@@ -429,14 +430,14 @@ def _solve(H, g, theta):
     return np.linalg.solve(H + ridge * np.eye(len(H)), g + ridge * theta)
 
 
-def _descriptor_fit(space, target, landmarks, Gs, Gt, samples, t_samples, landmark_weight,
-                    stiffnesses=(10.0, 3.0, 1.0), iterations=10):
+def _descriptor_fit(space, target, pinned, Gs, Gt, samples, t_samples, stiffnesses=(10.0, 3.0, 1.0), iterations=10):
     """Handles fitted, as rigidly as possible, to where the vertices' geodesic places say they go.
 
     Each source sample goes to the target vertex with the nearest place and each target sample
     to the source vertex's, weighted by area. Places err where a pose stretches the surface or a
     limb touches the body, so matches far off the fit count less (Cauchy weights, re-fitted
-    every few steps), and the stiffness is lowered as the fit settles.
+    every few steps), and the stiffness is lowered as the fit settles. ``pinned``: the
+    landmarks' quadratic and linear terms.
     """
     M, Vt = space.M, target.V
     Ms = M[samples]
@@ -445,20 +446,19 @@ def _descriptor_fit(space, target, landmarks, Gs, Gt, samples, t_samples, landma
     points = Vt[t_samples]
     area_s = SURFACE_WEIGHT * space.area[samples] * (len(M) / len(samples))
     area_t = SURFACE_WEIGHT * target.area[t_samples] * (len(Vt) / len(t_samples))
-    Ml = M[landmarks[:, 0]]
-    pinned_H, pinned_g = landmark_weight * Ml.T @ Ml, landmark_weight * Ml.T @ Vt[landmarks[:, 1]]
     w_s, w_t = area_s, area_t
     theta = space.identity.copy()
     for k, stiffness in enumerate(stiffnesses):
         for iteration in range(iterations):
-            if iteration % 3 == 0:
+            # the weights change every few steps after the first stiffness, and the data terms with them
+            if iteration % 3 == 0 and (k > 0 or iteration == 0):
                 if k > 0:
                     r_s = np.linalg.norm(Ms @ theta - there, axis=1)
                     r_t = np.linalg.norm(back @ theta - points, axis=1)
                     scale = max(np.median(np.r_[r_s, r_t]), 1e-12)
                     w_s, w_t = area_s / (1 + (r_s / scale) ** 2), area_t / (1 + (r_t / scale) ** 2)
-                data_H = Ms.T @ (Ms * w_s[:, None]) + back.T @ (back * w_t[:, None]) + pinned_H
-                data_g = Ms.T @ (there * w_s[:, None]) + back.T @ (points * w_t[:, None]) + pinned_g
+                data_H = Ms.T @ (Ms * w_s[:, None]) + back.T @ (back * w_t[:, None]) + pinned[0]
+                data_g = Ms.T @ (there * w_s[:, None]) + back.T @ (points * w_t[:, None]) + pinned[1]
             theta = _solve(stiffness * space.quadratic + data_H, stiffness * space.rotation_term(theta) + data_g, theta)
     return theta
 
