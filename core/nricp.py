@@ -37,8 +37,8 @@ transforms per vertex cannot follow large rotations):
 A final projection puts every vertex that is already close, facing the same way, on the
 target surface. Each landmark's region is then checked (its landmark's residual, its area
 change, its distance to the target before the projection, how far its vertices ended from
-their geodesic places), and the doubtful ones are named in the warnings, because a fit
-with a limb on the wrong limb looks registered.
+their geodesic places, how far the two starts' fits ended apart there), and the doubtful
+ones are named in the warnings, because a fit with a limb on the wrong limb looks registered.
 """
 
 import time
@@ -172,11 +172,13 @@ def register_nricp(source_vertices, source_faces, target_vertices, target_faces,
     within = opts.project_within * diagonal
     fitted, history = min(fits, key=lambda fit: _leftover_distance(fit[0], index[Fs], target, within))
     X[inner] = fitted
+    # where the starts ended apart, one of them at least is wrong, whichever was kept
+    apart = np.linalg.norm(fits[0][0] - fits[1][0], axis=1) / diagonal if len(fits) > 1 else None
 
     d2, face, closest = target.tree.squared_distance(Vt, Ft, X)
     regions, doubt = _fit_checks(P[inner], X[inner], index[Fs], target, face[inner], closest[inner],
                                  landmarks_inner, places, target_places, [names[i] for i in np.flatnonzero(index[pairs[:, 0]] >= 0)]
-                                 if names else None, diagonal)
+                                 if names else None, diagonal, apart)
     warnings += _doubt_warnings(regions)
     vertex_doubt = np.zeros(len(X))
     vertex_doubt[inner] = doubt
@@ -475,6 +477,8 @@ DOUBT_DISTANCE = 0.005
 # landmarks nearest them. Between poses of one figure they keep those within about 1.2x (a limb's
 # surface stretches at its joints); a region that slid towards another part does not.
 DOUBT_PLACE = 0.4
+# ... or the two starts' fits ended this far apart there: one of them, at least, is half of it off.
+DOUBT_UNSETTLED = 0.02
 PLACE_LANDMARKS = 3
 
 
@@ -490,6 +494,7 @@ class RegionCheck:
     distance: float  # mean distance to the target before the projection, x diagonal
     folded: float  # share of its triangles facing against the target surface
     place: float  # mean |log ratio| of its vertices' distances to their nearest landmarks, target against source
+    unsettled: float = 0.0  # mean distance between this fit and the other start's, x diagonal
 
     @property
     def doubtful(self):
@@ -498,11 +503,12 @@ class RegionCheck:
     @property
     def severity(self):
         return max(self.residual / DOUBT_RESIDUAL, self.stretch / DOUBT_STRETCH, self.distance / DOUBT_DISTANCE,
-                   self.place / DOUBT_PLACE)
+                   self.place / DOUBT_PLACE, self.unsettled / DOUBT_UNSETTLED)
 
 
-def _fit_checks(P, X, F, target, face, closest, pairs, places, target_places, names, diagonal):
+def _fit_checks(P, X, F, target, face, closest, pairs, places, target_places, names, diagonal, apart=None):
     """Per region and per vertex, what says a fit failed: measured before the final projection.
+    ``apart``: per vertex, how far the two starts' fits ended apart (x diagonal), or None.
 
     Returns ``(regions, doubt)``: a RegionCheck per landmark (none without 3 landmarks)
     and per vertex its worst measure relative to its threshold (1: at the threshold).
@@ -524,7 +530,9 @@ def _fit_checks(P, X, F, target, face, closest, pairs, places, target_places, na
     nearest = np.argsort(places, axis=1)[:, :PLACE_LANDMARKS]
     ended = target_places[cKDTree(target.V).query(X)[1]]
     place = np.abs(np.take_along_axis(ended, nearest, 1) - np.take_along_axis(places, nearest, 1)).max(axis=1)
-    region_place = np.bincount(region, place, len(pairs)) / np.maximum(np.bincount(region, minlength=len(pairs)), 1)
+    members = np.maximum(np.bincount(region, minlength=len(pairs)), 1)
+    region_place = np.bincount(region, place, len(pairs)) / members
+    region_apart = np.zeros(len(pairs)) if apart is None else np.bincount(region, apart, len(pairs)) / members
     checks = []
     for k in range(len(pairs)):
         mine, faces = region == k, face_region == k
@@ -534,8 +542,9 @@ def _fit_checks(P, X, F, target, face, closest, pairs, places, target_places, na
         checks.append(RegionCheck(k, name, int(mine.sum()), float(residual[k]),
                                   float(stretch[faces].mean()) if faces.any() else 0.0,
                                   float(distance[mine].mean()), float((facing[faces] < 0).mean()) if faces.any() else 0.0,
-                                  float(region_place[k])))
-    return checks, np.maximum.reduce([doubt, residual[region] / DOUBT_RESIDUAL, region_place[region] / DOUBT_PLACE])
+                                  float(region_place[k]), float(region_apart[k])))
+    return checks, np.maximum.reduce([doubt, residual[region] / DOUBT_RESIDUAL, region_place[region] / DOUBT_PLACE,
+                                      region_apart[region] / DOUBT_UNSETTLED])
 
 
 def _ratio(a, b):
@@ -558,6 +567,9 @@ def _doubt_warnings(checks):
         if c.place > DOUBT_PLACE:
             why.append(f"it ended {np.exp(c.place):.1f}x nearer to or farther from the landmarks around it "
                        "than on the source (it may have slid onto another part)")
+        if c.unsettled > DOUBT_UNSETTLED:
+            why.append(f"two fits from different starts ended {100 * c.unsettled:.1f} % of the size apart there "
+                       "(it could lie either way)")
         out.append(f"The registration looks wrong around {c.name}: " + "; ".join(why) +
                    f". Check that {c.name} marks the same place on both meshes, or add a landmark near it.")
     if len(doubtful) > 3:

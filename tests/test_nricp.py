@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from core.errors import EStopError
-from core.nricp import NricpOptions, pick_vertex, register_nricp
+from core.nricp import DOUBT_UNSETTLED, NricpOptions, pick_vertex, register_nricp
 from core.procedural import tentacle_character
 from registration_cases import farthest_points, ground_truth_rmse, registration_case
 from shared_data import require_shared
@@ -75,7 +75,9 @@ def test_a_head_turned_90_degrees_and_an_arm_150_up_find_their_place():
 
     The landmarks' start holds the rest shape in its stiff steps while closest points pull,
     and ends with the ears and arm a little off (2.01 %); the start from the geodesic places
-    gets them (1.18 %), and the fit nearer the target is kept.
+    gets them (1.18 %), and the fit nearer the target is kept. Where the two ended apart
+    (3.1 % of the size, around one landmark) the artist is told: the kept fit is 2.2 % off
+    there, against 0.6 % elsewhere.
     """
     from core.procedural import figure_poses
     from registration_cases import landmarks_at_truth, remeshed
@@ -83,10 +85,21 @@ def test_a_head_turned_90_degrees_and_an_arm_150_up_find_their_place():
     (Vs, truth), Fs, _ = figure_poses("long_ears", "plain", 2, ({}, {"arm": 150, "head": 90}), resolution=64)
     Vt, Ft = remeshed(truth, Fs)
     landmarks = landmarks_at_truth(Vs, Vt, truth, 16)
-    error = ground_truth_rmse(register_nricp(Vs, Fs, Vt, Ft, landmarks).vertices, truth, Vs)
+    names = [f"mark {i + 1}" for i in range(len(landmarks))]
+    result = register_nricp(Vs, Fs, Vt, Ft, landmarks, landmark_names=names)
+    error = ground_truth_rmse(result.vertices, truth, Vs)
     one_start = ground_truth_rmse(register_nricp(Vs, Fs, Vt, Ft, landmarks, options=NricpOptions(descriptor_start=0)).vertices,
                                   truth, Vs)
     assert error <= 0.015 and error < 0.75 * one_start
+    unsettled = [c for c in result.regions if c.unsettled > DOUBT_UNSETTLED]
+    assert [c.name for c in unsettled] == ["mark 3"]
+    assert any(w.startswith("The registration looks wrong around mark 3: two fits from different starts ended ")
+               for w in result.warnings)
+    # the region: the vertices nearest its landmark (on the source, as the crow flies)
+    sources = Vs[[s for s, _ in landmarks]]
+    region = np.argmin(((Vs[:, None] - sources[None]) ** 2).sum(axis=2), axis=1) == unsettled[0].landmark
+    off = np.linalg.norm(result.vertices - truth, axis=1)
+    assert off[region].mean() > 2 * off[~region].mean()
 
 
 def test_similar_poses_align_without_landmarks(folder):
