@@ -169,43 +169,48 @@ def register_nricp(source_vertices, source_faces, target_vertices, target_faces,
     # The starts end in different basins, and closest points cannot tell the wrong one; what
     # the final projection could not put on the target mostly can (a limb off its place).
     fits = _fit(space, target, landmarks_inner, places, target_places, opts, diagonal, report)
-    within = opts.project_within * diagonal
-    fitted, history = min(fits, key=lambda fit: _leftover_distance(fit[0], index[Fs], target, within))
+    projections = [_Projection(fitted, index[Fs], target, opts.project_within * diagonal) for fitted, _ in fits]
+    kept = int(np.argmin([projection.leftover for projection in projections]))
+    (fitted, history), projection = fits[kept], projections[kept]
     X[inner] = fitted
     # where the starts ended apart, one of them at least is wrong, whichever was kept
     apart = np.linalg.norm(fits[0][0] - fits[1][0], axis=1) / diagonal if len(fits) > 1 else None
 
-    d2, face, closest = target.tree.squared_distance(Vt, Ft, X)
-    regions, doubt = _fit_checks(P[inner], X[inner], index[Fs], target, face[inner], closest[inner],
+    regions, doubt = _fit_checks(P[inner], fitted, index[Fs], target, projection.face, projection.closest,
                                  landmarks_inner, places, target_places, [names[i] for i in np.flatnonzero(index[pairs[:, 0]] >= 0)]
                                  if names else None, diagonal, apart)
     warnings += _doubt_warnings(regions)
     vertex_doubt = np.zeros(len(X))
     vertex_doubt[inner] = doubt
+    d2 = np.zeros(len(X))
+    d2[inner] = projection.d2
+    loose = np.setdiff1d(np.arange(len(X)), inner)
+    if len(loose):
+        d2[loose] = target.tree.squared_distance(Vt, Ft, X[loose])[0]
     if opts.project:
         # Only what is already close, facing the same way, moves onto the target: a vertex
         # far off or on the wrong side would be dragged onto whatever surface is nearest.
-        moved = inner[_projectable(X[inner], index[Fs], target, face[inner], d2[inner], within)]
-        X[moved] = closest[moved]
-        d2[moved] = 0.0  # now on the target surface
-    distances = np.sqrt(d2)
-    target_distances = np.sqrt(igl.point_mesh_squared_distance(Vt, X, Fs)[0])
-    return NricpResult(X, distances, target_distances, history, (scale, R, t), warnings, regions, vertex_doubt)
+        X[inner] = projection.projected
+        d2[inner[projection.moves]] = 0.0  # now on the target surface
+        target_distances = projection.back
+    else:
+        target_distances = np.sqrt(igl.point_mesh_squared_distance(Vt, X, Fs)[0])
+    return NricpResult(X, np.sqrt(d2), target_distances, history, (scale, R, t), warnings, regions, vertex_doubt)
 
 
-def _projectable(X, F, target, face, d2, within):
-    """The vertices the final projection moves: closer than ``within`` to the target, facing the same way."""
-    normals = np.nan_to_num(igl.per_vertex_normals(X, F))
-    return (d2 < within ** 2) & (np.einsum("ij,ij->i", normals, target.face_normals[face]) > 0)
+class _Projection:
+    """A fit (vertices ``X`` of faces ``F``) and the final projection of it onto the target: only
+    vertices closer than ``within``, facing the same way, move (a vertex far off or on the wrong
+    side would be dragged onto whatever surface is nearest)."""
 
-
-def _leftover_distance(X, F, target, within):
-    """Mean distance between the fit and the target that the final projection would leave."""
-    d2, face, closest = target.tree.squared_distance(target.V, target.F, X)
-    moves = _projectable(X, F, target, face, d2, within)
-    projected = np.where(moves[:, None], closest, X)
-    back = np.sqrt(igl.point_mesh_squared_distance(target.V, projected, F)[0])
-    return float(np.sqrt(np.where(moves, 0.0, d2)).mean() + back.mean())
+    def __init__(self, X, F, target, within):
+        self.d2, self.face, self.closest = target.tree.squared_distance(target.V, target.F, X)
+        normals = np.nan_to_num(igl.per_vertex_normals(X, F))
+        self.moves = (self.d2 < within ** 2) & (np.einsum("ij,ij->i", normals, target.face_normals[self.face]) > 0)
+        self.projected = np.where(self.moves[:, None], self.closest, X)
+        self.back = np.sqrt(igl.point_mesh_squared_distance(target.V, self.projected, F)[0])  # target to the fit
+        # the distance it leaves between the fit and the target, both ways
+        self.leftover = float(np.sqrt(np.where(self.moves, 0.0, self.d2)).mean() + self.back.mean())
 
 
 class _SkinningSpace:
