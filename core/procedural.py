@@ -256,18 +256,20 @@ def _figure_parts(build, rng):
     return parts, hollows, dark
 
 
-def clay_figure(build="biped", surface="plain", seed=0, resolution=144):
+def clay_figure(build="biped", surface="plain", seed=0, resolution=144, hollows=True):
     """One of a family of clay figures standing on the ground plane (z = 0), each with hollows
     no silhouette shows (an open mouth, eye sockets and a pocket): ``build`` from BUILDS,
     ``surface`` from SURFACES (one clay colour with faint value noise, painted with a multi-
     colour noise, or plain with dark paint round the eyes and on the feet), ``seed`` varies the
-    proportions and the colours. Returns ``(vertices, faces, colours)`` (linear RGB in [0, 1])."""
+    proportions and the colours; ``hollows=False``: the same figure with them filled (what a
+    surface that misses them at best is). Returns ``(vertices, faces, colours)`` (linear RGB in
+    [0, 1])."""
     import igl
 
     if build not in BUILDS or surface not in SURFACES:
         raise ValueError(f"build must be one of {BUILDS}, surface one of {SURFACES}")
     rng = np.random.default_rng([seed, BUILDS.index(build)])
-    parts, hollows, dark = _figure_parts(build, rng)
+    parts, carved, dark = _figure_parts(build, rng)
     lo = np.full(3, np.inf)
     hi = np.full(3, -np.inf)
     for part in parts:
@@ -285,7 +287,7 @@ def clay_figure(build="biped", surface="plain", seed=0, resolution=144):
     for part in parts:
         e = _sdf_ellipsoid(P, *part[1:]) if part[0] == "e" else _sdf_capsule(P, *part[1:])
         d = e if d is None else _smooth_union(d, e, 0.07)
-    for centre, radii in hollows:
+    for centre, radii in carved if hollows else ():
         d = np.maximum(d, -_sdf_ellipsoid(P, centre, radii))
     d = np.maximum(d, -P[:, 2])  # flat soles: what stands on the ground is cut by it
     V, F, _ = igl.marching_cubes(d, P, len(axes[0]), len(axes[1]), len(axes[2]), 0.0)

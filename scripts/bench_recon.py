@@ -7,6 +7,8 @@ exposure and white balance drifting): per figure and mode (Calibrated, Turntable
 steps, Free with the figure on the printed mat) the hull and the stereo, beside the hull carved
 from the figure's exact silhouettes, Chamfer and F@0.3 % above the ground, the junk share of the
 area and the time (renders cached in .cache/renders); then the issue's targets, worst beside median.
+The truth against itself (the sampling's floor) and with its hollows filled show what the hollows
+are worth: on plain clay all of stereo's gain over the hull must come from them.
 (0b) The same figures photographed with 12, 24 and 36 photos: more photos must not make the
 hull or the stereo worse (Chamfer within 2 % of the best of fewer photos).
 (1) The clay figure (open mouth, eye sockets, belly pocket: hollows no silhouette shows), rendered
@@ -169,6 +171,11 @@ def booth_family(width, height, rings, figures=CLAY_FAMILY, modes=("CALIBRATED",
         # Free capture of a plain figure needs the printed mat under it (SIFT finds too little on clay)
         on_mat = booth_photos(V, F, colours, width, height, rings, seed=seed, mat=True) if "FREE" in modes else None
         name = f"{build}/{surface}"
+        # what the hollows are worth: the truth against itself (the sampling's floor) and with them filled
+        for method, (Vr, Fr) in (("truth", (V, F)), ("hollows filled", clay_figure(build, surface, seed, hollows=False)[:2])):
+            chamfer, f, junk = score_figure(Vr, Fr, V, F)
+            print(f"{name:24s} {'':11s} {method:14s} {chamfer:7.3f} {f:7.3f} {junk:7.2f}", flush=True)
+            rows.append((name, "", method, chamfer, f, junk, 0.0))
         runs = [("CALIBRATED", ["exact hull"], exact_masks(cameras))]
         runs += [(mode, ["visual hull", "stereo"], None) for mode in modes]
         for mode, methods, masks in runs:
@@ -202,7 +209,7 @@ def family_targets(rows):
     """Issue 12's targets on every figure of the family, each with its worst case beside the median."""
     chamfer = {(name, mode, method): c for name, mode, method, c, *_ in rows}
     names = sorted({name for name, *_ in rows})
-    modes = sorted({mode for _, mode, *_ in rows}, key=list(MODE_NAMES).index)
+    modes = sorted({mode for _, mode, *_ in rows if mode}, key=list(MODE_NAMES).index)
 
     def line(target, values, limit):
         if not values:
@@ -228,7 +235,12 @@ def family_targets(rows):
     line("painted: stereo Chamfer % <= 0.15", {k: c for k, (c, _) in painted.items()}, 0.15)
     line("painted: stereo 1 - F <= 0.05", {k: 1 - f for k, (_, f) in painted.items()}, 0.05)
     line("junk <= 2 % of the area", {(n, MODE_NAMES[mode], method): junk for n, mode, method, _, _, junk, _ in rows
-                                     if method != "exact hull"}, 2.0)
+                                     if method in ("visual hull", "stereo")}, 2.0)
+    # the most stereo can win on plain clay is the hollows' share of the exact hull's Chamfer
+    print("plain clay: the hollows' share of the exact-silhouette hull's Chamfer (the truth with them filled, less "
+          "the truth against itself), which is all the 10 % must come from: " + ", ".join(
+              f"{n} {100 * (chamfer[n, '', 'hollows filled'] - chamfer[n, '', 'truth']) / chamfer[n, 'CALIBRATED', 'exact hull']:.0f} %"
+              for n in plain))
 
 
 def photo_counts(width, height, counts=(12, 24, 36), figures=CLAY_FAMILY, seed=0):
