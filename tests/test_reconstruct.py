@@ -713,3 +713,21 @@ def test_depth_maps_are_made_with_a_depth_pixel_nearest_half_a_voxel_wide():
         chosen[pixels_per_voxel] = stereo_pixel_scale(cameras, grid)
     assert chosen == {1.0: 1, 1.9: 1, 3.0: 2, 4.2: 2, 6.0: 3, 8.0: 4}
     assert ReconstructionOptions().stereo_scale == 0
+
+
+def test_a_clay_figure_with_its_hollows_filled_has_the_same_outline_and_more_volume():
+    """bench-recon scores the truth with its hollows filled (what a surface that misses them is at
+    best): the same figure, the same box (what the silhouettes show), about 0.8 % more volume."""
+    from core.metrics import areas_and_volumes
+    from core.procedural import clay_figure
+
+    for build in ("biped", "quadruped"):
+        V, F, _ = clay_figure(build, "plain", seed=1, resolution=64)
+        Vf, Ff, _ = clay_figure(build, "plain", seed=1, resolution=64, hollows=False)
+        spacing = np.ptp(V, axis=0).max() / 64
+        assert np.abs(V.min(axis=0) - Vf.min(axis=0)).max() < spacing
+        assert np.abs(V.max(axis=0) - Vf.max(axis=0)).max() < spacing
+        volume = areas_and_volumes([V], F)[1][0]
+        filled = areas_and_volumes([Vf], Ff)[1][0]
+        print(f"{build}: filled volume / hollowed {filled / volume:.4f}")
+        assert 1.002 < filled / volume < 1.05
