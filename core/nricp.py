@@ -499,7 +499,7 @@ class RegionCheck:
     distance: float  # mean distance to the target before the projection, x diagonal
     folded: float  # share of its triangles facing against the target surface
     place: float  # mean |log ratio| of its vertices' distances to their nearest landmarks, target against source
-    unsettled: float = 0.0  # mean distance between this fit and the other start's, x diagonal
+    unsettled: float  # mean distance between this fit and the other start's, x diagonal
 
     @property
     def doubtful(self):
