@@ -548,8 +548,9 @@ def _fit_checks(P, X, F, target, face, closest, pairs, places, target_places, na
                                   float(stretch[faces].mean()) if faces.any() else 0.0,
                                   float(distance[mine].mean()), float((facing[faces] < 0).mean()) if faces.any() else 0.0,
                                   float(region_place[k]), float(region_apart[k])))
-    return checks, np.maximum.reduce([doubt, residual[region] / DOUBT_RESIDUAL, region_place[region] / DOUBT_PLACE,
-                                      region_apart[region] / DOUBT_UNSETTLED])
+    doubt = np.maximum.reduce([doubt, residual[region] / DOUBT_RESIDUAL, region_place[region] / DOUBT_PLACE])
+    # the map shows where the fits ended apart vertex by vertex; the region's mean names it
+    return checks, doubt if apart is None else np.maximum(doubt, apart / DOUBT_UNSETTLED)
 
 
 def _ratio(a, b):

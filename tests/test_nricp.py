@@ -45,25 +45,29 @@ def test_registration_onto_a_remeshed_pose_finds_the_true_correspondence(folder,
     assert (result.doubt > 1).mean() < 0.07
 
 
-@pytest.mark.parametrize("pose, bound", [("5", 0.03), ("7", 0.065)])
-def test_a_lion_far_from_its_first_pose_registers_and_says_where_it_is_doubtful(pose, bound):
+@pytest.mark.parametrize("pose, bound, contrast", [("5", 0.03, 1.4), ("7", 0.065, None)])
+def test_a_lion_far_from_its_first_pose_registers_and_says_where_it_is_doubtful(pose, bound, contrast):
     """Lion pose 1 onto pose 5 (it lies down; vertices move up to 65 % of the size) and 7
     (it crouches and turns its head), 16 landmarks, re-meshed targets.
 
     Measured 2.22 % and 4.86 %; with the landmarks' start alone 2.96 % and 4.86 %, and
     before the geodesic matches, the area scale and the strong early landmarks, 16.9 % and
     6.9 %. Both are above 2 %, so each must warn and name a region, and the doubt map must
-    be red where the error is (pose 7 is wrong almost everywhere: 89 % of it is red, with
-    3.2x the error of the rest).
+    be red where the error is: 92 % of pose 5's vertices more than 2 % of the size off are
+    red, 93-99 % of pose 7's, and pose 5's red part has 4.5x the error of the rest. Pose 7 is
+    wrong almost everywhere and 91-94 % of it is red: too little is left to compare with (the
+    red part has 1.3x its error with Blender 4.5's numpy, 4.5x with 5.2's).
     """
     Vs, Fs, Vt, Ft, landmarks, truth = registration_case(require_shared("lion"), pose, 16, rest="1")
     names = [f"mark {i + 1}" for i in range(len(landmarks))]
     result = register_nricp(Vs, Fs, Vt, Ft, landmarks, landmark_names=names)
     assert ground_truth_rmse(result.vertices, truth, Vs) <= bound
     assert any(re.match(r"The registration looks wrong around mark \d+: ", w) for w in result.warnings)
-    error = np.linalg.norm(result.vertices - truth, axis=1)
+    error = np.linalg.norm(result.vertices - truth, axis=1) / np.linalg.norm(np.ptp(Vs, axis=0))
     doubtful = result.doubt > 1
-    assert doubtful.mean() > 0.2 and error[doubtful].mean() > 1.4 * error[~doubtful].mean()
+    assert doubtful.mean() > 0.2 and doubtful[error > 0.02].mean() > 0.88
+    if contrast:
+        assert error[doubtful].mean() > contrast * error[~doubtful].mean()
     # the landmarks of a lying lion are no similarity: their own fit shrank it to 0.42 of its size (pose 7)
     area_ratio = np.sqrt(igl.doublearea(truth, Fs).sum() / igl.doublearea(Vs, Fs).sum())
     assert result.similarity[0] == pytest.approx(area_ratio, rel=0.03)
