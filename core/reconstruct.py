@@ -135,8 +135,9 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
     """A closed, coloured mesh of the figure in ``image_paths``; see the module's docstring.
 
     ``cameras``: one dict per photo (in that order) when they are known, or None to solve them
-    from the photos. ``masks``: the figure's silhouette per photo (boolean arrays, e.g. from a
-    matte pass) when known, instead of separating it from the backdrop.
+    from the photos. ``masks``: the figure's silhouette per photo (boolean arrays, or a matte
+    pass's alpha: how much of each pixel the figure covers, 0..1) when known, instead of
+    separating it from the backdrop.
     ``progress(fraction, message)`` returning False cancels (EStopError).
     """
     options = options or ReconstructionOptions()
@@ -150,7 +151,8 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
     photos = check_photos(paths)
     steps = _Steps(progress, options.stereo)
     warnings = []
-    known_masks = {} if masks is None else {p: np.asarray(m, dtype=bool) for p, m in zip(paths, masks)}
+    mattes = {} if masks is None else {p: np.asarray(m) for p, m in zip(paths, masks)}
+    known_masks = {p: m >= 0.5 if m.dtype.kind == "f" else m.astype(bool) for p, m in mattes.items()}
     given_masks = bool(known_masks)
     doubts = {}  # per photo, its silhouette's doubtful pixels (a given mask has none)
 
@@ -226,8 +228,14 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
 
     steps.begin("hull", "Carving the visual hull")
     loose = [m | d for m, d in zip(masks, doubts)]
+
+    def coverages():  # the outline between pixels, where the photos (or the mattes) put it
+        if given_masks:
+            return [mattes[c["path"]] if mattes[c["path"]].dtype.kind == "f" else None for c in cams]
+        return list(_two_at_once(lambda item: outline_coverage(*item), zip(images, masks)))
+
     grid = figure_grid(cams, masks, options.hull_resolution, options.hull_dissent, loose)
-    hull = hull_field(grid, cams, masks, options.hull_dissent, loose)
+    hull = hull_field(grid, cams, masks, options.hull_dissent, loose, coverages=coverages())
     if (hull < 0).sum() < 8:
         raise EStopError("The silhouettes do not agree on any volume: check the cameras (or the capture mode) "
                          "and the silhouette threshold.")
@@ -247,7 +255,7 @@ def reconstruct(image_paths, cameras=None, options=None, progress=None, masks=No
                     masks = settle_silhouette_holes(cams, [m for m, _ in separated])
                     loose = [m | d for m, (_, d) in zip(masks, separated)]
                 grid = figure_grid(cams, masks, options.hull_resolution, options.hull_dissent, loose)
-                hull = hull_field(grid, cams, masks, options.hull_dissent, loose)
+                hull = hull_field(grid, cams, masks, options.hull_dissent, loose, coverages=coverages())
             hull = cut_below_ground(grid, hull, plane)
     field_ = np.clip(hull / grid.truncation, -1.0, 1.0)
     scale = options.stereo_scale or stereo_pixel_scale(cams, grid)
@@ -565,6 +573,13 @@ def _chroma(rgb, backdrop):
     return np.linalg.norm(rgb / np.maximum(total, 1e-6) - backdrop / backdrop.sum(), axis=-1)
 
 
+def _border(rgb):
+    """The colours of a photo's border, 2 % of its size wide: the backdrop's, mostly."""
+    band = max(2, int(0.02 * min(rgb.shape[:2])))
+    return np.concatenate([rgb[:band].reshape(-1, 3), rgb[-band:].reshape(-1, 3),
+                           rgb[:, :band].reshape(-1, 3), rgb[:, -band:].reshape(-1, 3)])
+
+
 def silhouette(image, threshold=0.12, doubtful=False, ground=None):
     """Where the figure is: pixels whose colour is further than ``threshold`` (0..1) from the
     backdrop's (the median colour of the photo's border) and not a shadow on it, with the pixels of
@@ -588,9 +603,7 @@ def silhouette(image, threshold=0.12, doubtful=False, ground=None):
     rgb = np.asarray(image, dtype=np.float32) / 255.0
     h, w = rgb.shape[:2]
     taken = np.zeros((h, w), dtype=bool) if ground is None else ground
-    band = max(2, int(0.02 * min(h, w)))
-    border = np.concatenate([rgb[:band].reshape(-1, 3), rgb[-band:].reshape(-1, 3),
-                             rgb[:, :band].reshape(-1, 3), rgb[:, -band:].reshape(-1, 3)])
+    border = _border(rgb)
     backdrop = np.median(border, axis=0)
     distance = np.linalg.norm(rgb - backdrop, axis=2) / np.sqrt(3.0)
     mask = distance > threshold
@@ -637,17 +650,8 @@ def silhouette(image, threshold=0.12, doubtful=False, ground=None):
     if len(rows):
         box = np.s_[max(rows.min() - 3, 0):rows.max() + 4, max(cols.min() - 3, 0):cols.max() + 4]
     rgb_, mask_, edge_, enclosed_, distance_ = rgb[box], mask[box], edge[box], enclosed[box], distance[box]
-    inside, outside = mask_ & ~edge_, ~mask_ & ~edge_ & ~enclosed_
-
-    def half_covered(values, backdrop_value):
-        figure, _ = _window_mean(values, inside, 7)
-        behind, seen = _window_mean(values, outside, 7)
-        behind[(seen < 1e-3) | dark_backdrop] = backdrop_value
-        across = figure - behind
-        return ((values - behind) * across).sum(axis=2) > 0.5 * np.maximum((across * across).sum(axis=2), 1e-9)
-
-    covered = half_covered(rgb_, backdrop) | half_covered(srgb_to_linear(rgb_, np.float32),
-                                                          srgb_to_linear(backdrop, np.float32))
+    inside = mask_ & ~edge_
+    covered = _coverage(rgb_, inside, ~mask_ & ~edge_ & ~enclosed_, backdrop, dark_backdrop) > 0.5
     # Beside a hole what is behind is unknown (the backdrop seen through, or a patch of pale paint,
     # whose rim on the outline a cut at half the way to the backdrop would open into a bay that is
     # then never filled): there a pixel is cut at half the distance of the figure pixels around it.
@@ -672,6 +676,46 @@ def silhouette(image, threshold=0.12, doubtful=False, ground=None):
         near = mask if dark_backdrop else _dilate(mask, 1)
         return mask, ~near & ~shadow & ~taken & (distance > 0.5 * threshold)
     return mask
+
+
+def _coverage(rgb, inside, outside, backdrop, dark_backdrop):
+    """Per pixel, how far its colour lies along the way from what is behind it (the mean of the
+    ``outside`` pixels in its window of 7, or the ``backdrop``) to the figure's beside it (that of
+    the ``inside`` ones): its coverage, read both as linear and as sRGB values, the larger kept
+    (see ``silhouette``)."""
+    def half_way(values, backdrop_value):
+        figure, _ = _window_mean(values, inside, 7)
+        behind, seen = _window_mean(values, outside, 7)
+        behind[(seen < 1e-3) | dark_backdrop] = backdrop_value
+        across = figure - behind
+        return ((values - behind) * across).sum(axis=2) / np.maximum((across * across).sum(axis=2), 1e-9)
+
+    return np.maximum(half_way(rgb, backdrop), half_way(srgb_to_linear(rgb, np.float32),
+                                                        srgb_to_linear(backdrop, np.float32)))
+
+
+def outline_coverage(image, mask):
+    """How much of each pixel the figure covers (0..1) along the outline of its silhouette ``mask``
+    (``silhouette``'s), 1 inside and 0 outside it elsewhere: a hull carved by the coverage's
+    half-way line (``_signed_pixel_distance``) has the mask's shape, with its outline where the
+    photo puts it between two pixels rather than at their border (up to half a pixel off)."""
+    from scipy import ndimage
+
+    rgb = np.asarray(image, dtype=np.float32) / 255.0
+    backdrop = np.median(_border(rgb), axis=0)
+    coverage = mask.astype(np.float32)
+    edge = _dilate(mask, 1) & ~ndimage.binary_erosion(mask, _disk(1))
+    rows, cols = np.nonzero(edge)
+    if not len(rows):
+        return coverage
+    box = np.s_[max(rows.min() - 3, 0):rows.max() + 4, max(cols.min() - 3, 0):cols.max() + 4]
+    mask_, edge_ = mask[box], edge[box]
+    enclosed = ndimage.binary_fill_holes(mask_) & ~mask_  # (behind a hole lies the unknown)
+    read = _coverage(rgb[box], mask_ & ~edge_, ~mask_ & ~edge_ & ~enclosed, backdrop, backdrop.sum() <= 0.3)
+    by_hole = ndimage.binary_dilation(enclosed, _disk(2))  # beside a hole: at the pixels' border, as the mask
+    read[by_hole] = mask_[by_hole]
+    coverage[box][edge_] = np.clip(read, 0.0, 1.0)[edge_]
+    return coverage
 
 
 def _outline_against_ground(rgb, mask, ground, layers=2, window=5):
@@ -794,17 +838,23 @@ def _depth_at(cam, depth, X, scale):
     return d, z
 
 
-def _signed_pixel_distance(mask, reach=None):
+def _signed_pixel_distance(mask, reach=None, coverage=None):
     """Per pixel: distance to the silhouette's edge, positive outside, negative inside.
 
     With ``reach`` (pixels), exact only within that of the silhouette's bounding box, and beyond it
     the distance to that box: less than the true one, but at least ``reach``. A hull clips its
-    field a few voxels out, so the transform need only cover the box, often a tenth of the photo."""
+    field a few voxels out, so the transform need only cover the box, often a tenth of the photo.
+
+    ``coverage``: how much of each pixel the figure covers (``outline_coverage``): then within 3
+    pixels of the outline the distance is to where the coverage crosses a half (read between each
+    pair of neighbouring pixels across the outline), along the outline's normal there. Without it
+    the outline runs along the pixels' borders."""
     from scipy.ndimage import distance_transform_edt
 
     rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
     if reach is None or not len(rows):
-        return (distance_transform_edt(~mask) - distance_transform_edt(mask)).astype(np.float32)
+        out = (distance_transform_edt(~mask) - distance_transform_edt(mask)).astype(np.float32)
+        return out if coverage is None or not len(rows) else _subpixel_outline(out, mask, coverage)
     h, w = mask.shape
     dy = np.maximum(np.maximum(rows[0] - np.arange(h), np.arange(h) - rows[-1]), 0).astype(np.float32)
     dx = np.maximum(np.maximum(cols[0] - np.arange(w), np.arange(w) - cols[-1]), 0).astype(np.float32)
@@ -813,6 +863,53 @@ def _signed_pixel_distance(mask, reach=None):
     c0, c1 = max(cols[0] - reach, 0), min(cols[-1] + reach + 1, w)
     crop = mask[r0:r1, c0:c1]  # holds every silhouette pixel and the backdrop around them: exact in it
     out[r0:r1, c0:c1] = distance_transform_edt(~crop) - distance_transform_edt(crop)
+    return out if coverage is None else _subpixel_outline(out, mask, coverage)
+
+
+def _subpixel_outline(distance, mask, coverage, band=3.0):
+    """``distance`` (``_signed_pixel_distance``'s) within ``band`` pixels of the outline replaced
+    by the distance to the coverage's half-way line, which crosses between the mask's pixels and
+    their neighbours outside it (so the field's sign, and the hull's shape, stay the mask's)."""
+    from scipy.ndimage import gaussian_filter
+    from scipy.spatial import cKDTree
+
+    # where the mask is not the coverage's half (a hole filled, a mat taken away) its pixels' border stands
+    c = np.where(mask == (coverage >= 0.5), coverage, mask).astype(np.float32)
+    points, normals = [], []
+    gy, gx = (g[1:-1, 1:-1] for g in np.gradient(np.pad(gaussian_filter(c, 1.0), 1, mode="edge")))  # (one row too)
+    for axis in (0, 1):  # the crossings between neighbours down the columns, then along the rows
+        a = [slice(None), slice(None)]
+        b = list(a)
+        a[axis], b[axis] = slice(None, -1), slice(1, None)
+        first, second = mask[tuple(a)], mask[tuple(b)]
+        r, k = np.nonzero(first != second)
+        step = np.zeros((len(r), 2))
+        step[:, axis] = 1.0
+        p = np.stack([r, k], axis=1).astype(np.float64)  # the first pixel of each pair
+        inner = first[r, k]  # whether the first is the inside one
+        ca, cb = c[tuple(a)][r, k], c[tuple(b)][r, k]
+        c_in, c_out = np.where(inner, ca, cb), np.where(inner, cb, ca)
+        t = (c_in - 0.5) / np.maximum(c_in - c_out, 1e-6)  # from the inside pixel towards the outside one
+        start = np.where(inner[:, None], p, p + step)
+        direction = np.where(inner[:, None], step, -step)
+        points.append(start + t[:, None] * direction)
+        at = (start[:, 0].astype(np.int64), start[:, 1].astype(np.int64))
+        n = -np.stack([gy[at], gx[at]], axis=1)  # out of the figure: down the coverage
+        length = np.linalg.norm(n, axis=1)
+        normals.append(np.where(length[:, None] > 1e-6, n / np.maximum(length, 1e-12)[:, None], direction))
+    P, N = np.concatenate(points), np.concatenate(normals)
+    if not len(P):  # (a mask filling the photo)
+        return distance
+    near = np.nonzero(np.abs(distance) <= band)
+    X = np.stack(near, axis=1).astype(np.float64)
+    nearest = cKDTree(P).query(X)[1]
+    offset = X - P[nearest]
+    across = np.abs(np.einsum("ij,ij->i", offset, N[nearest]))
+    # the crossings lie less than a pixel apart along the outline: to the side of the nearest by
+    # more than half of that, the pixel is past a corner's end, and as far again from the line
+    along = np.maximum(np.sqrt(np.maximum((offset * offset).sum(axis=1) - across * across, 0.0)) - 0.5, 0.0)
+    out = distance.copy()
+    out[near] = np.where(mask[near], -1.0, 1.0) * np.sqrt(across * across + along * along)
     return out
 
 
@@ -903,15 +1000,18 @@ def _hull_values(X, cams, distances, min_views=2, dissent=0.0, loose=None):
     return value
 
 
-def _hull_distances(masks, loose, reaches):
-    """The silhouettes' distance maps (``_signed_pixel_distance`` within ``reaches``, one per view),
-    and those of the ``loose`` silhouettes (``_hull_values``): a view whose silhouette has no
-    doubtful pixels (every given mask) shares its strict map, which the hull then samples once."""
-    distances = [_signed_pixel_distance(m, r) for m, r in zip(masks, reaches)]
+def _hull_distances(masks, loose, reaches, coverages=None):
+    """The silhouettes' distance maps (``_signed_pixel_distance`` within ``reaches``, one per view,
+    with their ``coverages`` when known), and those of the ``loose`` silhouettes (``_hull_values``;
+    their doubtful pixels whole): a view whose silhouette has no doubtful pixels (every given mask)
+    shares its strict map, which the hull then samples once."""
+    coverages = coverages or [None] * len(masks)
+    distances = [_signed_pixel_distance(m, r, c) for m, r, c in zip(masks, reaches, coverages)]
     if loose is None:
         return distances, None
-    return distances, [d if np.array_equal(m, l) else _signed_pixel_distance(l, r)
-                       for m, l, d, r in zip(masks, loose, distances, reaches)]
+    return distances, [d if np.array_equal(m, l) else
+                       _signed_pixel_distance(l, r, None if c is None else np.where(l & ~m, 1.0, c))
+                       for m, l, d, r, c in zip(masks, loose, distances, reaches, coverages)]
 
 
 def figure_grid(cams, masks, resolution, dissent=0.0, loose=None):
@@ -941,15 +1041,16 @@ def figure_grid(cams, masks, resolution, dissent=0.0, loose=None):
     return VoxelGrid(lo, spacing, tuple(np.ceil((hi - lo) / spacing).astype(int) + 1))
 
 
-def hull_field(grid, cams, masks, dissent=0.0, loose=None, chunk=1 << 20):
+def hull_field(grid, cams, masks, dissent=0.0, loose=None, chunk=1 << 20, coverages=None):
     """The visual hull's field over the grid (world units, positive outside); ``dissent``,
-    ``loose``: see ``_hull_values``."""
+    ``loose``: see ``_hull_values``; ``coverages``: per view, how much of each pixel the figure
+    covers (``outline_coverage``, or a matte's alpha), which puts the outline between pixels."""
     clip = 10 * grid.spacing
     reaches = []
     for cam in cams:  # the pixels that clip spans at the grid's nearest point (depth is linear: a corner)
         nearest = (grid.corners() @ cam["R"].T + cam["t"])[:, 2].min()
         reaches.append(int(np.ceil(clip * cam["K"][0, 0] / nearest)) + 2 if nearest > 0 else None)
-    distances, loose = _hull_distances(masks, loose, reaches)
+    distances, loose = _hull_distances(masks, loose, reaches, coverages)
     total = int(np.prod(grid.shape))
     out = np.empty(total)
     for start in range(0, total, chunk):

@@ -46,6 +46,67 @@ def test_a_silhouettes_distance_within_its_reach_is_exact_and_beyond_it_at_least
     assert np.array_equal(_signed_pixel_distance(empty, 3), _signed_pixel_distance(empty))
 
 
+def _zero_radius(distance, centre, radius, rays=720):
+    """Where the bilinear field ``distance`` crosses zero along rays from ``centre``, as the hull
+    samples it (0.1 px either side of ``radius`` and more is searched)."""
+    from core.reconstruct import _bilinear_inside
+
+    angle = np.linspace(0, 2 * np.pi, rays, endpoint=False)
+    lo, hi = np.full(rays, radius - 3.0), np.full(rays, radius + 3.0)
+    for _ in range(30):
+        mid = (lo + hi) / 2
+        inside = _bilinear_inside(distance, centre[0] + mid * np.cos(angle), centre[1] + mid * np.sin(angle)) < 0
+        lo, hi = np.where(inside, mid, lo), np.where(inside, hi, mid)
+    return lo
+
+
+def test_a_silhouettes_outline_runs_between_pixels_where_the_photo_puts_it():
+    """Beside a paler backdrop (the booth's) to within a twentieth of a pixel. Beside a darker one
+    a photo's values are read both as linear and as sRGB, the larger coverage kept (the hull's
+    safe side, as the silhouette does), so the outline lies a little outside, nearer the truth
+    than the pixels' borders but not always less far out."""
+    from core.reconstruct import _bilinear_inside, _signed_pixel_distance, outline_coverage
+
+    rng = np.random.default_rng(4)
+    for figure, backdrop in (((0.55, 0.2, 0.1), (0.9, 0.9, 0.9)), ((0.8, 0.75, 0.6), (0.45, 0.47, 0.5)),
+                             ((0.8, 0.75, 0.6), (0.02, 0.02, 0.02))):
+        centre, radius = (150 + rng.random(), 110 + rng.random()), 40 + 30 * rng.random()
+        photo = disc_photo(centre, radius, np.array(figure), np.array(backdrop))
+        mask = silhouette(photo, 0.12)
+        coverage = outline_coverage(photo, mask)
+        at = (centre[0] - 0.5, centre[1] - 0.5)  # (in array coordinates, a pixel's centre is on its index)
+        sharp = _zero_radius(_signed_pixel_distance(mask, 10), at, radius) - radius
+        between = _signed_pixel_distance(mask, 10, coverage)
+        fine = _zero_radius(between, at, radius) - radius
+        print(f"backdrop {backdrop}: the outline's offset from the true circle (px): pixel borders mean "
+              f"{sharp.mean():+.3f} |{np.abs(sharp).mean():.3f}| max {np.abs(sharp).max():.3f}; by coverage mean "
+              f"{fine.mean():+.3f} |{np.abs(fine).mean():.3f}| max {np.abs(fine).max():.3f}")
+        assert np.abs(sharp).mean() > 0.15  # (a check that the case needs it)
+        assert np.abs(fine).max() < np.abs(sharp).max()
+        if sum(figure) < sum(backdrop):
+            assert np.abs(fine).mean() < 0.06 and abs(fine.mean()) < 0.03
+        else:
+            assert np.abs(fine).mean() < 0.8 * np.abs(sharp).mean() and 0 < fine.mean() <= sharp.mean() + 0.01
+        # and it is a distance: a pixel out from the outline, one pixel
+        angle = np.linspace(0, 2 * np.pi, 90, endpoint=False)
+        out = _bilinear_inside(between, at[0] + (radius + 1) * np.cos(angle), at[1] + (radius + 1) * np.sin(angle))
+        assert abs(out.mean() - 1.0) < 0.25
+
+
+def test_coverage_moves_the_outline_but_never_turns_a_pixel_of_the_mask():
+    from core.reconstruct import _signed_pixel_distance
+
+    rng = np.random.default_rng(2)
+    for shape in ((40, 60), (1, 30), (25, 25)):
+        for _ in range(4):
+            mask = rng.random(shape) < 0.6
+            mask[: shape[0] // 2] |= rng.random() < 0.3  # sometimes touching the border, or all of it
+            coverage = np.clip(mask + rng.normal(0, 0.4, shape), 0, 1)  # often disagreeing with it
+            field = _signed_pixel_distance(mask, 4, coverage)
+            assert np.isfinite(field).all() and (field[mask] <= 0).all() and (field[~mask] > 0).all()
+    assert (_signed_pixel_distance(np.ones((8, 8), dtype=bool), 3, np.ones((8, 8))) < 0).all()
+
+
 def test_silhouettes_fill_holes_and_drop_specks():
     photo = disc_photo((150, 110), 60, np.array((0.6, 0.3, 0.1)), (0.1, 0.4, 0.1))
     photo[100:110, 140:150] = photo[5, 5]        # a patch of backdrop colour inside the figure
