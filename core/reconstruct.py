@@ -866,13 +866,17 @@ def _signed_pixel_distance(mask, reach=None, coverage=None):
     return out if coverage is None else _subpixel_outline(out, mask, coverage)
 
 
-def _subpixel_outline(distance, mask, coverage, band=3.0):
+def _subpixel_outline(distance, mask, coverage, band=3):
     """``distance`` (``_signed_pixel_distance``'s) within ``band`` pixels of the outline replaced
     by the distance to the coverage's half-way line, which crosses between the mask's pixels and
     their neighbours outside it (so the field's sign, and the hull's shape, stay the mask's)."""
     from scipy.ndimage import gaussian_filter
     from scipy.spatial import cKDTree
 
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    box = np.s_[max(rows[0] - band - 1, 0):rows[-1] + band + 2, max(cols[0] - band - 1, 0):cols[-1] + band + 2]
+    out = distance.copy()
+    distance, mask, coverage = out[box], mask[box], np.asarray(coverage)[box]  # (out[box] is a view)
     # where the mask is not the coverage's half (a hole filled, a mat taken away) its pixels' border stands
     c = np.where(mask == (coverage >= 0.5), coverage, mask).astype(np.float32)
     points, normals = [], []
@@ -899,7 +903,7 @@ def _subpixel_outline(distance, mask, coverage, band=3.0):
         normals.append(np.where(length[:, None] > 1e-6, n / np.maximum(length, 1e-12)[:, None], direction))
     P, N = np.concatenate(points), np.concatenate(normals)
     if not len(P):  # (a mask filling the photo)
-        return distance
+        return out
     near = np.nonzero(np.abs(distance) <= band)
     X = np.stack(near, axis=1).astype(np.float64)
     nearest = cKDTree(P).query(X)[1]
@@ -908,8 +912,7 @@ def _subpixel_outline(distance, mask, coverage, band=3.0):
     # the crossings lie less than a pixel apart along the outline: to the side of the nearest by
     # more than half of that, the pixel is past a corner's end, and as far again from the line
     along = np.maximum(np.sqrt(np.maximum((offset * offset).sum(axis=1) - across * across, 0.0)) - 0.5, 0.0)
-    out = distance.copy()
-    out[near] = np.where(mask[near], -1.0, 1.0) * np.sqrt(across * across + along * along)
+    distance[near] = np.where(mask[near], -1.0, 1.0) * np.sqrt(across * across + along * along)
     return out
 
 
