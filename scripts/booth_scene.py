@@ -41,25 +41,31 @@ def booth_photos(V, F, colours, width=640, height=480, rings=((15.0, 18), (40.0,
     ``prefilter``: the denoiser's for its albedo and normal passes; 'FAST' takes them as they are,
     which on matte clay they nearly are, in a third of the time. ``mat``: the turntable disc
     carries the printed turntable mat (``core.mat``) instead of plain grey. ``masks``: also the
-    exact silhouettes (``exact_masks``), which take about half as long again as the photos.
+    exact silhouettes (``exact_masks``), 3.5 s a photo at 1 MP.
     ``denoise``: 'HIGH', the denoiser at its best, guided by the albedo and normal passes; 'FAST',
     its fast quality from the colour alone, which takes 0.8 s less of a 640x480 photo's 2.8 s."""
     cameras = booth_cameras(V, width, height, rings)
     key = ([SCENE_VERSION, width, height, rings, backdrop, samples, drift, seed, prefilter] + (["mat"] if mat else [])
            + ([] if masks else ["no masks"]) + ([] if denoise == "HIGH" else [f"denoise {denoise}"]))
+    # ("no masks" stays in the key: the photos cached before the masks had a render of their own stay valid)
     folder = cache_folder("", key, V, F, colours, cameras)
     paths = [str(folder / f"photo{i:03d}.png") for i in range(len(cameras))]
     fill_cache(folder, lambda: _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, drift, seed,
-                                       prefilter, mat, masks, denoise))
-    return [dict(c, path=p, mask_path=p.replace("photo", "mask") if masks else None) for c, p in zip(cameras, paths)]
+                                       prefilter, mat, denoise))
+    masks = [str(folder / f"coverage{i:03d}.png") for i in range(len(cameras))] if masks else None
+    if masks and not (folder / "coverage done").exists():  # (the photos of a folder may be older than its masks)
+        _render_masks(masks, V, F, cameras, rings)
+        (folder / "coverage done").write_text("\n".join(masks))
+    return [dict(c, path=p, mask_path=masks and masks[i]) for i, (c, p) in enumerate(zip(cameras, paths))]
 
 
 def exact_masks(cameras):
-    """The true silhouettes of ``booth_photos``' cameras, as boolean arrays."""
-    from core.photos import read_photo
+    """The true silhouettes of ``booth_photos``' cameras, as mattes: how much of each pixel the
+    figure covers (0..1; ``reconstruct`` takes them so)."""
+    from core.photos import read_photo, srgb_to_linear
 
-    # coverage 0.5 (the masks are sRGB-encoded like the photos: 128 is a coverage of 0.22)
-    return [read_photo(c["mask_path"])[..., 0] >= 188 for c in cameras]
+    # the masks are sRGB-encoded like the photos (128 is a coverage of 0.22)
+    return [srgb_to_linear(read_photo(c["mask_path"])[..., 0] / 255.0, np.float32) for c in cameras]
 
 
 def _material(name, rgb=None, attribute=None, roughness=0.9):
@@ -118,8 +124,8 @@ def _mat_material():
 
 
 def _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, drift, seed, prefilter, mat=False,
-            masks=True, denoise="HIGH"):
-    """Renders the booth photos (and, with ``masks``, their exact masks) to ``paths``; returns them."""
+            denoise="HIGH"):
+    """Renders the booth photos to ``paths``; returns them."""
     folder.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)
     scene = bpy.data.scenes.new("EStop booth")
@@ -188,8 +194,6 @@ def _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, dri
             scene.render.filepath = paths[index]
             bpy.ops.render.render(write_still=True, scene=scene.name)
             index += 1
-    if masks:
-        _render_masks(scene, camera, disc, figure, [p.replace("photo", "mask") for p in paths], cameras, rings)
     for obj in (*turning, camera, *(light for light, _, _ in lights)):
         bpy.data.objects.remove(obj)
     bpy.data.scenes.remove(scene)
@@ -206,17 +210,34 @@ def _place_camera(scene, camera, cam):
     scene.render.resolution_x, scene.render.resolution_y = spec.width, spec.height
 
 
-def _render_masks(scene, camera, disc, figure, paths, cameras, rings):
-    """The figure's exact silhouettes (white on black, anti-aliased: coverage in 0..255), in the
-    photos' views: the reference of what silhouettes could give at best."""
-    disc.hide_render = True
-    scene.render.engine = 'BLENDER_WORKBENCH'
-    scene.display.shading.light = 'FLAT'
-    scene.display.shading.color_type = 'SINGLE'
-    scene.display.shading.single_color = (1.0, 1.0, 1.0)
-    scene.display.render_aa = '16'
-    scene.view_settings.exposure = 0.0
-    scene.world.color = (0.0, 0.0, 0.0)  # Workbench's background (Cycles reads the world's nodes)
+def _render_masks(paths, V, F, cameras, rings, samples=32):
+    """The figure's exact silhouettes in the photos' views, rendered to ``paths``: how much of each
+    pixel it covers (white on black, sRGB-encoded), by Cycles with the photos' pixel filter, so
+    that a pixel's value adds up its coverage as the photo's does. (Workbench's anti-aliasing put
+    the outline 0.1-0.2 px inside Cycles' and its area 0.3 % short.)"""
+    scene = bpy.data.scenes.new("EStop booth masks")
+    material = bpy.data.materials.new("Coverage")
+    if bpy.app.version < (5, 0, 0):
+        material.use_nodes = True
+    nodes = material.node_tree.nodes
+    nodes.clear()
+    emission, output = nodes.new("ShaderNodeEmission"), nodes.new("ShaderNodeOutputMaterial")
+    material.node_tree.links.new(emission.outputs["Emission"], output.inputs["Surface"])
+    figure = _mesh_object(scene, "Figure", V, F, material)
+    scene.world = bpy.data.worlds.new("Black")
+    if bpy.app.version < (5, 0, 0):
+        scene.world.use_nodes = True
+    scene.world.node_tree.nodes["Background"].inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
+    scene.render.engine = 'CYCLES'
+    scene.cycles.device, scene.cycles.samples, scene.cycles.use_denoising = 'CPU', samples, False
+    scene.cycles.max_bounces = 0
+    scene.render.use_persistent_data = True
+    scene.view_settings.view_transform = 'Standard'
+    scene.render.image_settings.file_format = 'PNG'
+    scene.render.resolution_percentage = 100
+    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(camera)
+    scene.camera = camera
     index = 0
     for _, count in rings:
         for k in range(count):
@@ -225,6 +246,9 @@ def _render_masks(scene, camera, disc, figure, paths, cameras, rings):
             scene.render.filepath = paths[index]
             bpy.ops.render.render(write_still=True, scene=scene.name)
             index += 1
+    for obj in (figure, camera):
+        bpy.data.objects.remove(obj)
+    bpy.data.scenes.remove(scene)
 
 
 def _look_at(direction):
