@@ -140,26 +140,12 @@ def _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, dri
     turning = (figure, disc)
 
     level = BACKDROPS[backdrop]
-    scene.world = bpy.data.worlds.new("Backdrop")
-    if bpy.app.version < (5, 0, 0):
-        scene.world.use_nodes = True
-    background = scene.world.node_tree.nodes["Background"]
-    scene.render.engine = 'CYCLES'
-    scene.cycles.device = 'CPU'
-    scene.cycles.samples = samples
+    camera, background = _cycles_setup(scene, samples)
     scene.cycles.use_denoising = True
     scene.cycles.denoising_prefilter = prefilter
     if denoise == "FAST":
         scene.cycles.denoising_quality, scene.cycles.denoising_input_passes = 'FAST', 'RGB'
     scene.cycles.max_bounces = 3
-    scene.render.use_persistent_data = True  # the scene's BVH is built once for all the photos
-    scene.view_settings.view_transform = 'Standard'
-    scene.render.image_settings.file_format = 'PNG'
-    scene.render.resolution_percentage = 100
-
-    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
-    scene.collection.objects.link(camera)
-    scene.camera = camera
     extent = np.linalg.norm(V.max(axis=0) - V.min(axis=0))
     lights = []
     for name, energy, size, azimuth, elevation in (("Key", 120.0, 2.5, 40.0, 50.0), ("Fill", 40.0, 4.0, -60.0, 25.0)):
@@ -200,6 +186,25 @@ def _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, dri
     return paths
 
 
+def _cycles_setup(scene, samples):
+    """``scene`` rendered by Cycles on the CPU to PNG with ``samples`` per pixel and the Standard
+    view (the photos' values are sRGB-encoded light), with a camera and a world: the camera and
+    the world's Background node."""
+    scene.world = bpy.data.worlds.new("Backdrop")
+    if bpy.app.version < (5, 0, 0):
+        scene.world.use_nodes = True
+    scene.render.engine = 'CYCLES'
+    scene.cycles.device, scene.cycles.samples = 'CPU', samples
+    scene.render.use_persistent_data = True  # the scene's BVH is built once for all the photos
+    scene.view_settings.view_transform = 'Standard'
+    scene.render.image_settings.file_format = 'PNG'
+    scene.render.resolution_percentage = 100
+    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(camera)
+    scene.camera = camera
+    return camera, scene.world.node_tree.nodes["Background"]
+
+
 def _place_camera(scene, camera, cam):
     from core.camera import blender_camera
 
@@ -224,20 +229,9 @@ def _render_masks(paths, V, F, cameras, rings, samples=32):
     emission, output = nodes.new("ShaderNodeEmission"), nodes.new("ShaderNodeOutputMaterial")
     material.node_tree.links.new(emission.outputs["Emission"], output.inputs["Surface"])
     figure = _mesh_object(scene, "Figure", V, F, material)
-    scene.world = bpy.data.worlds.new("Black")
-    if bpy.app.version < (5, 0, 0):
-        scene.world.use_nodes = True
-    scene.world.node_tree.nodes["Background"].inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
-    scene.render.engine = 'CYCLES'
-    scene.cycles.device, scene.cycles.samples, scene.cycles.use_denoising = 'CPU', samples, False
-    scene.cycles.max_bounces = 0
-    scene.render.use_persistent_data = True
-    scene.view_settings.view_transform = 'Standard'
-    scene.render.image_settings.file_format = 'PNG'
-    scene.render.resolution_percentage = 100
-    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
-    scene.collection.objects.link(camera)
-    scene.camera = camera
+    camera, background = _cycles_setup(scene, samples)
+    background.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
+    scene.cycles.use_denoising, scene.cycles.max_bounces = False, 0
     index = 0
     for _, count in rings:
         for k in range(count):
