@@ -632,7 +632,7 @@ def silhouette(image, threshold=0.12, doubtful=False, ground=None):
         # joined to the figure are figure. The floor is above the backdrop's own colour noise.
         noise = np.percentile(_chroma(border, backdrop), 99)
         mask = ndimage.binary_propagation(mask, mask=mask | ((chroma > max(hued, 4.0 * noise, 0.01)) & ~shadow))
-    edge = _dilate(mask, 1) & ~ndimage.binary_erosion(mask, _disk(1))
+    edge, box = _outline_box(mask)
     # Along the outline a pixel mixes the figure's colour beside it with what is behind it there
     # (the backdrop, the turntable, a shadow on it) by its coverage: it is figure when more than half
     # the way from the one to the other. Light mixes linearly, but whether a photo's values are
@@ -643,12 +643,6 @@ def silhouette(image, threshold=0.12, doubtful=False, ground=None):
     # is the backdrop itself (the dim pixels beside the outline are the figure's shadowed edges).
     dark_backdrop = backdrop.sum() <= 0.3
     enclosed = ndimage.binary_fill_holes(mask) & ~mask
-    # Only the outline's pixels are decided, from windows of 7 about them: the work stays in the box
-    # round the outline, 3 pixels wider (the same values, in a third of the time on a turntable photo)
-    rows, cols = np.nonzero(edge)
-    box = np.s_[:, :]
-    if len(rows):
-        box = np.s_[max(rows.min() - 3, 0):rows.max() + 4, max(cols.min() - 3, 0):cols.max() + 4]
     rgb_, mask_, edge_, enclosed_, distance_ = rgb[box], mask[box], edge[box], enclosed[box], distance[box]
     inside = mask_ & ~edge_
     covered = _coverage(rgb_, inside, ~mask_ & ~edge_ & ~enclosed_, backdrop, dark_backdrop) > 0.5
@@ -678,6 +672,20 @@ def silhouette(image, threshold=0.12, doubtful=False, ground=None):
     return mask
 
 
+def _outline_box(mask):
+    """The outline's pixels (the mask's outermost ones and the first outside it), and the box round
+    them 3 pixels wider (the whole photo without any): only they are decided, from windows of 7
+    about them, so the work stays in the box (the same values, in a third of the time on a
+    turntable photo)."""
+    from scipy import ndimage
+
+    edge = _dilate(mask, 1) & ~ndimage.binary_erosion(mask, _disk(1))
+    rows, cols = np.nonzero(edge)
+    if not len(rows):
+        return edge, np.s_[:, :]
+    return edge, np.s_[max(rows.min() - 3, 0):rows.max() + 4, max(cols.min() - 3, 0):cols.max() + 4]
+
+
 def _coverage(rgb, inside, outside, backdrop, dark_backdrop):
     """Per pixel, how far its colour lies along the way from what is behind it (the mean of the
     ``outside`` pixels in its window of 7, or the ``backdrop``) to the figure's beside it (that of
@@ -704,11 +712,9 @@ def outline_coverage(image, mask):
     rgb = np.asarray(image, dtype=np.float32) / 255.0
     backdrop = np.median(_border(rgb), axis=0)
     coverage = mask.astype(np.float32)
-    edge = _dilate(mask, 1) & ~ndimage.binary_erosion(mask, _disk(1))
-    rows, cols = np.nonzero(edge)
-    if not len(rows):
+    edge, box = _outline_box(mask)
+    if not edge.any():
         return coverage
-    box = np.s_[max(rows.min() - 3, 0):rows.max() + 4, max(cols.min() - 3, 0):cols.max() + 4]
     mask_, edge_ = mask[box], edge[box]
     enclosed = ndimage.binary_fill_holes(mask_) & ~mask_  # (behind a hole lies the unknown)
     read = _coverage(rgb[box], mask_ & ~edge_, ~mask_ & ~edge_ & ~enclosed, backdrop, backdrop.sum() <= 0.3)
