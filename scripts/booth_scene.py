@@ -53,9 +53,8 @@ def booth_photos(V, F, colours, width=640, height=480, rings=((15.0, 18), (40.0,
     fill_cache(folder, lambda: _render(folder, paths, V, F, colours, cameras, rings, backdrop, samples, drift, seed,
                                        prefilter, mat, denoise))
     masks = [str(folder / f"coverage{i:03d}.png") for i in range(len(cameras))] if masks else None
-    if masks and not (folder / "coverage done").exists():  # (the photos of a folder may be older than its masks)
-        _render_masks(masks, V, F, cameras, rings)
-        (folder / "coverage done").write_text("\n".join(masks))
+    if masks:  # (a file of its own: the photos of a folder may be older than its masks)
+        fill_cache(folder, lambda: _render_masks(masks, V, F, cameras, rings), "coverage done")
     return [dict(c, path=p, mask_path=masks and masks[i]) for i, (c, p) in enumerate(zip(cameras, paths))]
 
 
@@ -216,10 +215,10 @@ def _place_camera(scene, camera, cam):
 
 
 def _render_masks(paths, V, F, cameras, rings, samples=32):
-    """The figure's exact silhouettes in the photos' views, rendered to ``paths``: how much of each
-    pixel it covers (white on black, sRGB-encoded), by Cycles with the photos' pixel filter, so
-    that a pixel's value adds up its coverage as the photo's does. (Workbench's anti-aliasing put
-    the outline 0.1-0.2 px inside Cycles' and its area 0.3 % short.)"""
+    """The figure's exact silhouettes in the photos' views, rendered to ``paths`` (returned): how
+    much of each pixel it covers (white on black, sRGB-encoded), by Cycles with the photos' pixel
+    filter, so that a pixel's value adds up its coverage as the photo's does. (Workbench's
+    anti-aliasing put the outline 0.1-0.2 px inside Cycles' and its area 0.3 % short.)"""
     scene = bpy.data.scenes.new("EStop booth masks")
     material = bpy.data.materials.new("Coverage")
     if bpy.app.version < (5, 0, 0):
@@ -243,6 +242,7 @@ def _render_masks(paths, V, F, cameras, rings, samples=32):
     for obj in (figure, camera):
         bpy.data.objects.remove(obj)
     bpy.data.scenes.remove(scene)
+    return paths
 
 
 def _look_at(direction):

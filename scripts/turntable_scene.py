@@ -85,12 +85,12 @@ def cache_folder(prefix, settings, V, F, colours, cameras):
     return CACHE / f"{prefix}{key.hexdigest()[:16]}"
 
 
-def fill_cache(cache, render):
+def fill_cache(cache, render, done="done"):
     """Calls ``render()`` (it writes the photos into the folder ``cache`` and returns their paths)
     unless an earlier run filled it: a folder counts only once its ``done`` file lists them."""
-    if not (cache / "done").exists():
+    if not (cache / done).exists():
         paths = render()
-        (cache / "done").write_text("\n".join(os.path.basename(p) for p in paths))
+        (cache / done).write_text("\n".join(os.path.basename(p) for p in paths))
 
 
 def cached_turntable(folder, V, F, colours, cameras):
