@@ -123,6 +123,55 @@ def _resize(ms, target_faces):
     collapse_to(target_faces)
 
 
+# Where a face's points are measured against the scan (barycentric): its centre, towards each
+# corner and towards each edge's middle.
+_FACE_POINTS = np.array([[1 / 3, 1 / 3, 1 / 3],
+                         [2 / 3, 1 / 6, 1 / 6], [1 / 6, 2 / 3, 1 / 6], [1 / 6, 1 / 6, 2 / 3],
+                         [1 / 6, 5 / 12, 5 / 12], [5 / 12, 1 / 6, 5 / 12], [5 / 12, 5 / 12, 1 / 6]])
+
+
+def _onto_scan(V, F, scan_V, scan_F, rounds=2):
+    """The remeshed surface ``V, F`` moved along its normals so that its faces, not only its
+    corners, lie on the scan on average. Remeshing puts the corners on the scan, and every face
+    between them then cuts inside where the scan is convex: 1000 faces of the tentacle figure
+    were 2.8 % short in volume, 5000 of the Middlebury temple's scan 0.05 % of its size inside it,
+    which lost 0.01 of its silhouettes' IoU. Each vertex's offset is the least-squares fit of the
+    scan's distance at its faces' points, kept smooth between neighbours and within half an edge."""
+    import igl
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import spsolve
+
+    n, k = len(V), len(_FACE_POINTS)
+    edges = igl.edges(F)
+    reach = 0.5 * np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1).mean()
+    adjacency = igl.adjacency_matrix(F).astype(np.float64)
+    smooth = sp.diags(np.asarray(adjacency.sum(axis=1)).ravel()) - adjacency
+    outward = np.sign(np.linalg.det(V[F]).sum())  # the enclosed volume's sign
+    tree = igl.AABB()
+    tree.init(scan_V, scan_F)
+    scan_normals = np.nan_to_num(igl.per_face_normals(scan_V, scan_F, np.array([0.0, 0.0, 1.0])))
+    scan_outward = np.sign(np.linalg.det(scan_V[scan_F]).sum())
+    for _ in range(rounds):
+        normals = np.nan_to_num(igl.per_vertex_normals(V, F))
+        face_normals = np.nan_to_num(igl.per_face_normals(V, F, np.array([0.0, 0.0, 1.0])))
+        points = np.einsum("pc,fcx->fpx", _FACE_POINTS, V[F]).reshape(-1, 3)
+        # the distance to the scan, positive outside it (on the side its nearest face faces)
+        d2, face, closest = tree.squared_distance(scan_V, scan_F, points)
+        side = np.einsum("ij,ij->i", points - closest, scan_normals[face])
+        off = np.sqrt(d2) * np.sign(side) * scan_outward * outward  # (along this mesh's own normals)
+        weight = np.repeat(igl.doublearea(V, F) / k, k)
+        # a point moves by its corners' offsets, blended, each along its own normal
+        facing = np.einsum("fcx,fx->fc", normals[F], face_normals)
+        rows = np.repeat(np.arange(len(points)), 3)
+        A = sp.csr_matrix(((np.tile(_FACE_POINTS, (len(F), 1)) * np.repeat(facing, k, axis=0)).ravel(),
+                           (rows, np.repeat(F, k, axis=0).ravel())), shape=(len(points), n))
+        H = A.T @ sp.diags(weight) @ A
+        scale = H.diagonal().mean()
+        t = spsolve((H + 0.05 * scale * smooth + 1e-6 * scale * sp.identity(n)).tocsc(), A.T @ (weight * -off))
+        V = V + np.clip(t, -reach, reach)[:, None] * normals
+    return V
+
+
 MAX_TARGET_FACES = 2_000_000  # beyond this remeshing runs for minutes and gigabytes
 UPSAMPLING = 8  # a target at most this many times the scan's faces: finer adds triangles, not detail
 
@@ -136,7 +185,8 @@ def clean_mesh(vertices, faces, target_faces=5000, progress=None):
     """A scan as one watertight 2-manifold of about ``target_faces`` triangles.
 
     Removes duplicate and unreferenced vertices, repairs non-manifold edges and vertices,
-    drops small components, closes holes and remeshes to the target. Returns
+    drops small components, closes holes and remeshes to the target, its faces fitted onto the
+    scan (not only its corners: the scan keeps its size and silhouettes). Returns
     ``(vertices, faces, CleanReport)``; raises EStopError when no closed surface can be made.
     ``progress(fraction, message)`` returning False cancels (EStopError).
     """
@@ -182,6 +232,7 @@ def _clean(V, F, target_faces, step):
         step(0.3, "Cleaning: rebuilding the surface from its points")
         _resurface(ms)
     step(0.5, f"Cleaning: remeshing to {target_faces:,} faces")
+    scan = _arrays(ms)
     _resize(ms, target_faces)
     for attempt in range(3):  # remeshing can pinch off slivers (split off and dropped) and leave small holes
         step(0.8 + 0.05 * attempt, "Cleaning: final repair")
@@ -197,7 +248,7 @@ def _clean(V, F, target_faces, step):
             f"{after.non_manifold_edges} non-manifold edges are left): fill its large holes in Edit Mode "
             "or rescan, then clean again.")
     V, F = _arrays(ms)
-    return V, F, CleanReport(before, after, resurfaced)
+    return _onto_scan(V, F, *scan), F, CleanReport(before, after, resurfaced)
 
 
 def transfer_colours(vertices, old_vertices, old_faces, old_colours):

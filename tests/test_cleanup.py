@@ -7,6 +7,7 @@ import pytest
 from core.cleanup import clean_mesh, mesh_report, transfer_colours
 from core.errors import EStopError
 from core.meshcheck import bounding_box_diagonal
+from core.metrics import enclosed_volume, surface_samples
 from core.procedural import clay_character, tentacle_character
 from core.scan_files import read_scan
 from shared_data import require_shared
@@ -74,7 +75,20 @@ def test_real_scan_to_the_papers_face_count():
     assert report.after.watertight and report.after.components == 1 and len(Fc) == 5000
     there = np.sqrt(igl.point_mesh_squared_distance(Vc, V, F)[0])
     back = np.sqrt(igl.point_mesh_squared_distance(V, Vc, Fc)[0])
-    assert max(there.max(), back.max()) < 0.01 * bounding_box_diagonal(V)  # measured: 0.3 %
+    assert max(there.max(), back.max()) < 0.01 * bounding_box_diagonal(V)  # measured: 0.4 %
+    assert abs(enclosed_volume(Vc, Fc) / enclosed_volume(V, F) - 1) < 0.005  # measured: +0.18 % (-1.1 % on the corners)
+
+
+def test_the_cleaned_surface_lies_on_the_scan_not_inside_it():
+    # Remeshing puts the corners on the scan and the faces between them inside wherever it is
+    # convex: 1000 faces of the tentacle figure were 2.8 % short in volume, every point inside.
+    V, _, F = tentacle_character(120.0, rings=40, segments=16)
+    Vc, Fc, _ = clean_mesh(V, F, 1000)
+    assert abs(enclosed_volume(Vc, Fc) / enclosed_volume(V, F) - 1) < 0.01  # measured: +0.41 %
+    points = surface_samples(Vc, Fc, 50_000)
+    off = igl.signed_distance(points, V, F)[0]
+    assert abs(off.mean()) < 0.5 * np.abs(off).mean()  # measured: 0.32 (0.99, all inside, on the corners)
+    assert np.abs(off).mean() < 0.0006 * bounding_box_diagonal(V)  # measured: 0.042 % (0.084 %)
 
 
 def test_scans_load_with_their_colours_and_colours_survive_remeshing(tmp_path):
