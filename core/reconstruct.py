@@ -608,7 +608,8 @@ def silhouette(image, threshold=0.12, doubtful=False, ground=None):
     distance = np.linalg.norm(rgb - backdrop, axis=2) / np.sqrt(3.0)
     mask = distance > threshold
     shadow = np.zeros_like(mask)
-    if mask.any() and backdrop.sum() > 0.3:  # (a black backdrop shows no shadows)
+    dark_backdrop = _black(backdrop)
+    if mask.any() and not dark_backdrop:  # (a black backdrop shows no shadows)
         # A shadow on the backdrop (on the turntable round the feet) is the backdrop's colour,
         # darker: its chromaticity is the backdrop's, where the figure's own is further off. A figure
         # about as grey as the backdrop keeps all it has; dark paint, darker than soft shadows, stays.
@@ -641,11 +642,10 @@ def silhouette(image, threshold=0.12, doubtful=False, ground=None):
     # backdrop that is the linear reading (the sRGB one cut at 60 % coverage, 0.4 px inside the
     # outline), beside a dark one the sRGB reading. A black backdrop shows no shadows: what is behind
     # is the backdrop itself (the dim pixels beside the outline are the figure's shadowed edges).
-    dark_backdrop = backdrop.sum() <= 0.3
     enclosed = ndimage.binary_fill_holes(mask) & ~mask
     rgb_, mask_, edge_, enclosed_, distance_ = rgb[box], mask[box], edge[box], enclosed[box], distance[box]
     inside = mask_ & ~edge_
-    covered = _coverage(rgb_, inside, ~mask_ & ~edge_ & ~enclosed_, backdrop, dark_backdrop) > 0.5
+    covered = _coverage(rgb_, inside, ~mask_ & ~edge_ & ~enclosed_, backdrop) > 0.5
     # Beside a hole what is behind is unknown (the backdrop seen through, or a patch of pale paint,
     # whose rim on the outline a cut at half the way to the backdrop would open into a bay that is
     # then never filled): there a pixel is cut at half the distance of the figure pixels around it.
@@ -686,11 +686,19 @@ def _outline_box(mask):
     return edge, np.s_[max(rows.min() - 3, 0):rows.max() + 4, max(cols.min() - 3, 0):cols.max() + 4]
 
 
-def _coverage(rgb, inside, outside, backdrop, dark_backdrop):
+def _black(backdrop):
+    """Whether a backdrop's colour is black: it shows no shadows, and beside the outline what is
+    behind the figure is the backdrop itself."""
+    return backdrop.sum() <= 0.3
+
+
+def _coverage(rgb, inside, outside, backdrop):
     """Per pixel, how far its colour lies along the way from what is behind it (the mean of the
-    ``outside`` pixels in its window of 7, or the ``backdrop``) to the figure's beside it (that of
-    the ``inside`` ones): its coverage, read both as linear and as sRGB values, the larger kept
-    (see ``silhouette``)."""
+    ``outside`` pixels in its window of 7, or the ``backdrop``, always beside a black one) to the
+    figure's beside it (that of the ``inside`` ones): its coverage, read both as linear and as sRGB
+    values, the larger kept (see ``silhouette``)."""
+    dark_backdrop = _black(backdrop)
+
     def half_way(values, backdrop_value):
         figure, _ = _window_mean(values, inside, 7)
         behind, seen = _window_mean(values, outside, 7)
@@ -717,7 +725,7 @@ def outline_coverage(image, mask):
         return coverage
     mask_, edge_ = mask[box], edge[box]
     enclosed = ndimage.binary_fill_holes(mask_) & ~mask_  # (behind a hole lies the unknown)
-    read = _coverage(rgb[box], mask_ & ~edge_, ~mask_ & ~edge_ & ~enclosed, backdrop, backdrop.sum() <= 0.3)
+    read = _coverage(rgb[box], mask_ & ~edge_, ~mask_ & ~edge_ & ~enclosed, backdrop)
     by_hole = ndimage.binary_dilation(enclosed, _disk(2))  # beside a hole: at the pixels' border, as the mask
     read[by_hole] = mask_[by_hole]
     coverage[box][edge_] = np.clip(read, 0.0, 1.0)[edge_]
