@@ -668,7 +668,17 @@ def silhouette(image, threshold=0.12, doubtful=False, ground=None):
         # kept a skin the rims had carved (the booth biped 0.193 -> 0.185 % Chamfer without it).
         # Beside a black one they may be the figure's dim edges, which stay doubtful.
         near = mask if dark_backdrop else _dilate(mask, 1)
-        return mask, ~near & ~shadow & ~taken & (distance > 0.5 * threshold)
+        doubt = ~near & ~shadow & ~taken & (distance > 0.5 * threshold)
+        if doubt.any() and mask.any():
+            # nearer the figure's colour than the backdrop's is not enough: a doubt lies on the way from
+            # the backdrop to the figure's nearest colour (the lit turntable, whiter than the backdrop,
+            # is off that way, and as a doubt kept a skirt round the feet that fewer views could carve)
+            nearest = ndimage.distance_transform_edt(~mask, return_distances=False, return_indices=True)
+            towards = rgb[nearest[0], nearest[1]] - backdrop
+            off = rgb - backdrop
+            along = (off * towards).sum(axis=2)
+            doubt &= along > np.sqrt(0.5) * np.linalg.norm(off, axis=2) * np.linalg.norm(towards, axis=2)
+        return mask, doubt
     return mask
 
 

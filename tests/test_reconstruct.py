@@ -174,6 +174,32 @@ def test_silhouettes_mark_a_dim_crevice_on_a_black_backdrop_doubtful_and_not_the
     assert not doubt[~figure].any() and not (mask & doubt).any()
 
 
+def test_silhouettes_doubt_a_pale_patch_of_the_figure_but_not_the_lit_turntable_beside_it():
+    from core.reconstruct import _dilate
+
+    # the booth's turntable, lit from above, is whiter than the backdrop and as far from it as a pale
+    # patch of grey clay: only the patch lies on the way from the backdrop to the figure's colour
+    backdrop = np.array((0.92, 0.95, 0.93))
+    ys, xs = np.mgrid[0:240, 0:320]
+    figure = np.hypot(xs - 160, ys - 100) < 50
+    turntable = (np.hypot((xs - 160) / 120, (ys - 175) / 40) < 1) & ~figure
+    patch = figure & (np.hypot(xs - 205, ys - 100) < 14)  # at the outline
+    photo = np.empty((240, 320, 3))
+    photo[:] = backdrop
+    photo[turntable] = 1.0
+    photo[figure] = 0.65 * backdrop
+    photo[patch] = 0.88 * backdrop
+    distance = np.linalg.norm(photo - backdrop, axis=2) / np.sqrt(3)
+    assert 0.06 < distance[turntable].min() and distance[patch].max() < 0.12  # both nearer the threshold
+    mask, doubt = silhouette(np.rint(255 * photo).astype(np.uint8), 0.12, doubtful=True)
+    # (the outline's pixels are the coverage cut's, and the blur beside the figure no doubt)
+    inner_patch = patch & (np.hypot(xs - 160, ys - 100) < 48) & ~_dilate(mask, 1)
+    print(f"the patch: {100 * mask[inner_patch].mean():.1f} % figure, {100 * doubt[inner_patch].mean():.1f} % "
+          f"doubtful; the turntable {100 * mask[turntable].mean():.2f} / {100 * doubt[turntable].mean():.2f} %")
+    assert inner_patch.sum() > 300 and doubt[inner_patch].all()
+    assert doubt[turntable].mean() < 0.01 and mask[turntable].mean() < 0.01
+
+
 def test_silhouettes_leave_the_blur_beside_a_pale_backdrop_out_of_their_doubts():
     # an antialiased outline: the pixels under half coverage are the backdrop's, decided by the
     # coverage cut; as doubts they let a few views' rims be outvoted, and the hull keeps a skin
