@@ -659,8 +659,12 @@ def silhouette(image, threshold=0.12, doubtful=False, ground=None):
     mask = ndimage.binary_closing(mask, structure=_disk(max(1, int(0.0015 * np.hypot(h, w)))), border_value=0)
     holes, count = ndimage.label(ndimage.binary_fill_holes(mask) & ~mask)
     if count:
+        # A hole of the backdrop's own colour may be a slit between two legs as well as a pale patch:
+        # only the other photos tell (settle_silhouette_holes), and a slit filled here cut the legs' inner
+        # sides from that view. A hole of other colours (a highlight's hue, a shade) is the figure's.
         sizes = np.bincount(holes.ravel())[1:]
-        mask |= np.isin(holes, 1 + np.flatnonzero(sizes < 0.01 * mask.sum()))
+        clear = np.bincount(holes.ravel(), distance.ravel() < 0.5 * threshold)[1:]
+        mask |= np.isin(holes, 1 + np.flatnonzero((sizes < 0.01 * mask.sum()) & (clear < 0.5 * sizes)))
     mask = _main_parts(mask & ~taken)  # (the mat seen through a gap is no hole to fill)
     if doubtful:
         # Beside a pale backdrop the pixels just outside the outline are its blur, which the

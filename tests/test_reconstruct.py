@@ -107,12 +107,15 @@ def test_coverage_moves_the_outline_but_never_turns_a_pixel_of_the_mask():
     assert (_signed_pixel_distance(np.ones((8, 8), dtype=bool), 3, np.ones((8, 8))) < 0).all()
 
 
-def test_silhouettes_fill_holes_and_drop_specks():
+def test_silhouettes_fill_holes_unlike_the_backdrop_and_drop_specks():
     photo = disc_photo((150, 110), 60, np.array((0.6, 0.3, 0.1)), (0.1, 0.4, 0.1))
-    photo[100:110, 140:150] = photo[5, 5]        # a patch of backdrop colour inside the figure
+    photo[80:90, 140:150] = np.rint(photo[5, 5] + 0.3 * (photo[110, 150] - photo[5, 5].astype(float)))  # near it
+    photo[120:130, 140:150] = photo[5, 5]        # the backdrop's own colour: paint, or a slit seen through
     photo[20:22, 300:302] = (200, 50, 50)        # dust on the backdrop
     mask = silhouette(photo, 0.12)
-    assert mask[105, 145] and not mask[21, 301]
+    assert mask[85, 145] and not mask[21, 301]
+    # only the other photos can tell a slit from paint (settle_silhouette_holes): the hole stays
+    assert not mask[122:128, 142:148].any() and mask[118, 145] and mask[132, 145]
 
 
 def test_silhouettes_leave_out_shadows_on_the_backdrop_but_keep_dark_paint_and_grey_figures():
