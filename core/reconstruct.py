@@ -584,16 +584,18 @@ def silhouette(image, threshold=0.12, doubtful=False, ground=None):
     """Where the figure is: pixels whose colour is further than ``threshold`` (0..1) from the
     backdrop's (the median colour of the photo's border) and not a shadow on it, with the pixels of
     the figure's hue joined to them (its washed-out lit side on a pale backdrop), small holes
-    filled (a highlight or a backdrop-coloured patch of paint; larger ones are the backdrop seen
+    filled unless they are the backdrop's own colour (pale paint, or the backdrop seen through a slit
+    between two legs: ``settle_silhouette_holes`` tells them apart; larger holes are the backdrop seen
     through the figure, between an arm and the body), specks dropped.
 
     Along the outline each pixel is cut at half coverage, whatever the threshold: it is figure when
     its colour is more than half way from what lies behind it there to the figure's beside it, which
     keeps the outline where it is for low- and high-contrast figures.
 
-    ``doubtful``: also return the pixels left out that are nearer the threshold than the backdrop
-    (a shadowed crevice on a black backdrop, a pale patch on a white one; not shadows on the
-    backdrop, nor the outline's blur beside a pale one), which the hull lets other views outvote.
+    ``doubtful``: also return the pixels left out that are nearer the threshold than the backdrop,
+    on the way from it to the figure's colour (a shadowed crevice on a black backdrop, a pale patch
+    on a white one; not shadows on the backdrop, nor the outline's blur beside a pale one, nor the
+    lit turntable, whiter than the backdrop), which the hull lets other views outvote.
 
     ``ground``: the pixels of a patterned ground (``ground_pixels``), taken out with the outline's
     blur beside them before holes are filled: the backdrop seen between two legs above the mat is a
