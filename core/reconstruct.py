@@ -584,7 +584,7 @@ def silhouette(image, threshold=0.12, doubtful=False, ground=None):
     """Where the figure is: pixels whose colour is further than ``threshold`` (0..1) from the
     backdrop's (the median colour of the photo's border) and not a shadow on it, with the pixels of
     the figure's hue joined to them (its washed-out lit side on a pale backdrop), small holes
-    filled unless they are the backdrop's own colour (pale paint, or the backdrop seen through a slit
+    filled unless they are a pale backdrop's own colour (pale paint, or the backdrop seen through a slit
     between two legs: ``settle_silhouette_holes`` tells them apart; larger holes are the backdrop seen
     through the figure, between an arm and the body), specks dropped.
 
@@ -661,12 +661,15 @@ def silhouette(image, threshold=0.12, doubtful=False, ground=None):
     mask = ndimage.binary_closing(mask, structure=_disk(max(1, int(0.0015 * np.hypot(h, w)))), border_value=0)
     holes, count = ndimage.label(ndimage.binary_fill_holes(mask) & ~mask)
     if count:
-        # A hole of the backdrop's own colour may be a slit between two legs as well as a pale patch:
+        # A hole of a pale backdrop's own colour may be a slit between two legs as well as a pale patch:
         # only the other photos tell (settle_silhouette_holes), and a slit filled here cut the legs' inner
-        # sides from that view. A hole of other colours (a highlight's hue, a shade) is the figure's.
+        # sides from that view. A hole of other colours (a highlight's hue, a shade) is the figure's, and
+        # so, most often, is a black backdrop's colour: a shadowed crevice (left to the other photos, the
+        # Middlebury temple's hull lost 0.0017 IoU at 16 photos).
         sizes = np.bincount(holes.ravel())[1:]
         clear = np.bincount(holes.ravel(), distance.ravel() < 0.5 * threshold)[1:]
-        mask |= np.isin(holes, 1 + np.flatnonzero((sizes < 0.01 * mask.sum()) & (clear < 0.5 * sizes)))
+        unlike = (clear < 0.5 * sizes) | dark_backdrop
+        mask |= np.isin(holes, 1 + np.flatnonzero((sizes < 0.01 * mask.sum()) & unlike))
     mask = _main_parts(mask & ~taken)  # (the mat seen through a gap is no hole to fill)
     if doubtful:
         # Beside a pale backdrop the pixels just outside the outline are its blur, which the

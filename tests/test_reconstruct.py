@@ -116,6 +116,10 @@ def test_silhouettes_fill_holes_unlike_the_backdrop_and_drop_specks():
     assert mask[85, 145] and not mask[21, 301]
     # only the other photos can tell a slit from paint (settle_silhouette_holes): the hole stays
     assert not mask[122:128, 142:148].any() and mask[118, 145] and mask[132, 145]
+    # on a black backdrop a hole of its colour is most often a shadowed crevice: filled
+    photo = disc_photo((150, 110), 60, np.array((0.6, 0.3, 0.1)), (0.0, 0.0, 0.0))
+    photo[120:130, 140:150] = 0
+    assert silhouette(photo, 0.12)[122:128, 142:148].all()
 
 
 def test_silhouettes_leave_out_shadows_on_the_backdrop_but_keep_dark_paint_and_grey_figures():
