@@ -11,6 +11,7 @@ import numpy as np
 from .dependencies import require
 from .errors import EStopError
 from .meshcheck import as_faces, as_vertices
+from .metrics import enclosed_volume
 
 
 @dataclass(frozen=True)
@@ -146,11 +147,11 @@ def _onto_scan(V, F, scan_V, scan_F, rounds=2):
     reach = 0.5 * np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1).mean()
     adjacency = igl.adjacency_matrix(F).astype(np.float64)
     smooth = sp.diags(np.asarray(adjacency.sum(axis=1)).ravel()) - adjacency
-    outward = np.sign(np.linalg.det(V[F]).sum())  # the enclosed volume's sign
+    outward = np.sign(enclosed_volume(V, F))
     tree = igl.AABB()
     tree.init(scan_V, scan_F)
     scan_normals = np.nan_to_num(igl.per_face_normals(scan_V, scan_F, np.array([0.0, 0.0, 1.0])))
-    scan_outward = np.sign(np.linalg.det(scan_V[scan_F]).sum())
+    scan_outward = np.sign(enclosed_volume(scan_V, scan_F))
     for _ in range(rounds):
         normals = np.nan_to_num(igl.per_vertex_normals(V, F))
         face_normals = np.nan_to_num(igl.per_face_normals(V, F, np.array([0.0, 0.0, 1.0])))

@@ -684,9 +684,8 @@ def silhouette(image, threshold=0.12, doubtful=False, ground=None):
             # is off that way, and as a doubt kept a skirt round the feet that fewer views could carve)
             nearest = ndimage.distance_transform_edt(~mask, return_distances=False, return_indices=True)
             towards = rgb[nearest[0], nearest[1]] - backdrop
-            off = rgb - backdrop
-            along = (off * towards).sum(axis=2)
-            doubt &= along > np.sqrt(0.5) * np.linalg.norm(off, axis=2) * np.linalg.norm(towards, axis=2)
+            along = ((rgb - backdrop) * towards).sum(axis=2)  # (|rgb - backdrop| is distance * sqrt(3))
+            doubt &= along > np.sqrt(1.5) * distance * np.linalg.norm(towards, axis=2)
         return mask, doubt
     return mask
 
